@@ -1,0 +1,36 @@
+# The two commands of the README. Both create .venv when it is missing and install everything.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+PACKAGES := src/teleop_core src/teleop_lmi src/teleop_master src/teleop_slave src/teleop_channel
+OUT ?= results/default
+
+.PHONY: run test lint bench clean-venv
+
+$(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip==26.3 setuptools==80.9.0
+	$(BIN)/python -m pip install --quiet -r requirements.txt -c constraints.txt
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation $(foreach p,$(PACKAGES),-e $(p))
+	touch $(STAMP)
+
+# Main job: the teleoperation demo on the default configuration.
+run: $(STAMP)
+	$(BIN)/teleop-sim --config config/teleop.yaml --out $(OUT)
+
+# The whole test suite, then the linters.
+test: $(STAMP)
+	$(BIN)/python -m pytest
+	$(BIN)/ruff check .
+	$(BIN)/mypy
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/mypy
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_sim.py
+
+clean-venv:
+	rm -rf $(VENV)

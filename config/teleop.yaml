@@ -1,0 +1,90 @@
+# Default scenario of the teleop workspace, in ROS 2 parameter-file format.
+#
+# One file drives everything: the side nodes, the channel, the offline simulator `teleop-sim`
+# and the LMI tool `teleop-lmi`. Values under `/**` are seen by every node. Every key is declared
+# (type, unit, range) in src/teleop_core/teleop_core/params.py; a value out of range is refused
+# at start with a message naming the key, its bound and its value.
+#
+# Sources: tab:parameters, tab:params2 and tab:gainsets of the paper, and the decisions in
+# shared/PAPER_NOTES.md where the paper is silent or wrong (marked "decision").
+/**:
+  ros__parameters:
+    gains: baseline                 # preset of tab:gainsets: low | baseline | high
+    gain_presets:
+      low:      {k: 30.0, a: 2.5}   # k: N m s/rad (k_m = k_s = k I), a: dimensionless
+      baseline: {k: 100.0, a: 5.0}
+      high:     {k: 300.0, a: 10.0}
+
+    controller:
+      sliding_lambda: 5.0           # Lambda_m = Lambda_s = 5 I, 1/s
+      lambda: 1.0                   # lambda_m = lambda_s (eq:adapt-theta)
+      gamma: 1.0                    # gamma_m = gamma_s (eq:adapt-d)
+      psi: 0.5                      # leakage of theta_hat, 1/s
+      upsilon: 0.5                  # leakage of d_hat, 1/s
+      torque_limit: 200.0           # N m per joint, saturation after eq:control
+      theta_hat0: 0.0               # decision: theta_hat(0) = 0
+      d_hat0: 0.0                   # decision: d_hat(0) = 0
+      accel_filter_tau: 0.005       # s; remote acceleration from the delayed velocity stream
+
+    rbf:
+      nodes: 50                     # l = 50 Gaussian nodes
+      center_min: -2.0              # centres evenly spaced on [-2, 2], all components equal
+      center_max: 2.0
+      width: 2.0                    # decision: eta = 2 (not given in the paper)
+
+    channel:
+      forward_delay: 0.1            # T_m, s (master -> slave)
+      backward_delay: 0.1           # T_s, s (slave -> master)
+
+    timing:
+      dt: 0.00025                   # s; RK4 step and controller period (4 kHz), see PAPER_NOTES
+      publish_rate: 1000.0          # Hz; joint_states of each side, the samples the channel delays
+
+    scenario:
+      duration: 25.0                # s
+      anchor: common                # decision: one common spring anchor (slave's initial EE)
+      gravity: 9.81                 # m/s^2 along -y
+
+    operator:                       # decision: stepwise f_h* along task-space x on the master
+      switch_times: [4.0, 8.0, 12.0, 15.0, 18.0, 22.0]          # s
+      forces: [0.0, 5.0, -5.0, 10.0, 0.0, -10.0, 0.0]           # N, before/after each switch
+
+    environment:
+      force: [0.0, 0.0]             # f_e* = 0, N
+
+    lmi:
+      min_decay_rate: 0.1           # 1/s; certified when the LMI proves at least this rate
+
+    master:
+      arm:
+        link_masses: [1.5, 1.0]     # m_m1, m_m2, kg
+        link_lengths: [0.6, 0.4]    # l_m1, l_m2, m
+      impedance:                    # operator: M_h, B_h, K_h
+        mass: 0.1                   # kg
+        damping: 10.0               # N s/m
+        stiffness: 1000.0           # N/m
+      friction:
+        viscous: [1.0, 2.0]         # f_d1, f_d2
+        coulomb: [3.0, 2.0]         # k1, k2
+      disturbance:
+        gain: 0.1                   # f_m = 0.1 [q1 q1d sin t, q2 q2d sin t]
+      initial:
+        position: [1.2566370614359172, 0.6283185307179586]      # [0.4 pi, 0.2 pi] rad
+        velocity: [0.0, 0.0]
+
+    slave:
+      arm:
+        link_masses: [1.5, 1.0]     # m_s1, m_s2, kg
+        link_lengths: [0.6, 0.4]    # l_s1, l_s2, m
+      impedance:                    # environment: M_e, B_e, K_e
+        mass: 0.1
+        damping: 10.0
+        stiffness: 1000.0
+      friction:
+        viscous: [3.0, 3.0]         # f_d3, f_d4
+        coulomb: [4.0, 6.0]         # k3, k4
+      disturbance:
+        gain: 0.1
+      initial:
+        position: [0.7853981633974483, 0.3141592653589793]      # [0.25 pi, 0.1 pi] rad
+        velocity: [0.0, 0.0]

@@ -1,0 +1,1 @@
+"""Delayed channel and recorder of the bilateral teleoperator."""

@@ -1,0 +1,30 @@
+"""ament_python package teleop_core: the pure teleoperation core and the offline simulator."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'teleop_core'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={package_name: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='teleop maintainers',
+    maintainer_email='teleop@example.org',
+    description='Pure teleoperation core and the offline closed-loop simulator teleop-sim.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'teleop-sim = teleop_core.cli.sim:main',
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""Pure teleoperation core: nothing in this package imports rclpy."""

@@ -1,0 +1,368 @@
+"""Loading and validating the scenario configuration (``config/*.yaml``).
+
+The file is a ROS 2 parameter file. The values under ``/**`` are the scenario shared by every node
+and tool; per-node sections (``/master``, ``/channel``, ...) hold node-only settings and are left to
+the nodes. :func:`load_config` returns a :class:`TeleopConfig`, the typed view every pure module
+works from.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from teleop_core.errors import ConfigError
+from teleop_core.params import GAIN_PRESETS, SCHEMA, ParamValue, spec_for
+
+__all__ = [
+    'ArmParams',
+    'ControllerParams',
+    'Impedance',
+    'OperatorProfile',
+    'RbfParams',
+    'Side',
+    'SideConfig',
+    'TeleopConfig',
+    'build_config',
+    'flatten',
+    'load_config',
+    'load_parameters',
+    'parse_override',
+]
+
+SHARED_SECTION = '/**'
+
+
+class Side(str, Enum):
+    """One side of the teleoperator."""
+
+    MASTER = 'master'
+    SLAVE = 'slave'
+
+    @property
+    def remote(self) -> Side:
+        """The counterpart side."""
+        return Side.SLAVE if self is Side.MASTER else Side.MASTER
+
+
+@dataclass(frozen=True)
+class ArmParams:
+    """Geometry and masses of a 2R point-mass arm (masses at the link ends)."""
+
+    m1: float
+    m2: float
+    l1: float
+    l2: float
+    gravity: float = 9.81
+
+
+@dataclass(frozen=True)
+class Impedance:
+    """Mass-spring-damper of the operator (master) or environment (slave), task space."""
+
+    mass: float
+    damping: float
+    stiffness: float
+
+
+@dataclass(frozen=True)
+class SideConfig:
+    """Everything physical about one side: arm, folded impedance, friction, disturbance, start."""
+
+    side: Side
+    arm: ArmParams
+    impedance: Impedance
+    anchor: tuple[float, float]
+    viscous: tuple[float, float]
+    coulomb: tuple[float, float]
+    disturbance_gain: float
+    q0: tuple[float, float]
+    qd0: tuple[float, float]
+    external_force: tuple[float, float]
+    """Constant task-space force on the end effector: 0 on the master, -f_e* on the slave."""
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Gains of eq:control, eq:adapt-theta and eq:adapt-d for one side."""
+
+    k: float
+    a: float
+    sliding_lambda: float
+    lam: float
+    gamma: float
+    psi: float
+    upsilon: float
+    torque_limit: float
+    theta_hat0: float
+    d_hat0: float
+    accel_filter_tau: float
+
+
+@dataclass(frozen=True)
+class RbfParams:
+    """Gaussian RBF network: ``nodes`` centres evenly spaced on [center_min, center_max]."""
+
+    nodes: int
+    center_min: float
+    center_max: float
+    width: float
+
+    def centers(self) -> np.ndarray:
+        """Scalar centres c_j (each centre vector has all components equal to c_j)."""
+        return np.linspace(self.center_min, self.center_max, self.nodes)
+
+
+@dataclass(frozen=True)
+class OperatorProfile:
+    """Piecewise-constant operator force along task-space x (the decision of PAPER_NOTES)."""
+
+    switch_times: tuple[float, ...]
+    forces: tuple[float, ...]
+
+    def force_at(self, t: float) -> float:
+        """Force at time ``t``; right-continuous at the switch times."""
+        idx = int(np.searchsorted(np.asarray(self.switch_times), t, side='right'))
+        return self.forces[idx]
+
+
+@dataclass(frozen=True)
+class TeleopConfig:
+    """The validated scenario: both sides, controller, RBF, channel, timing, operator."""
+
+    master: SideConfig
+    slave: SideConfig
+    controller: ControllerParams
+    rbf: RbfParams
+    forward_delay: float
+    backward_delay: float
+    dt: float
+    publish_rate: float
+    duration: float
+    anchor_mode: str
+    gains: str
+    operator: OperatorProfile
+    min_decay_rate: float
+    parameters: Mapping[str, ParamValue] = field(repr=False)
+    """The flat, validated parameter values this configuration was built from."""
+    source: str = '<memory>'
+
+    def side(self, side: Side | str) -> SideConfig:
+        """The configuration of ``side``."""
+        return self.master if Side(side) is Side.MASTER else self.slave
+
+    def delay_to(self, side: Side | str) -> float:
+        """Delay of the samples that ``side`` receives from its counterpart."""
+        return self.backward_delay if Side(side) is Side.MASTER else self.forward_delay
+
+    @property
+    def publish_every(self) -> int:
+        """Integration steps between two published samples."""
+        return round(1.0 / (self.publish_rate * self.dt))
+
+    @property
+    def n_steps(self) -> int:
+        """Integration steps of the whole run."""
+        return round(self.duration / self.dt)
+
+    def with_overrides(self, **values: ParamValue) -> TeleopConfig:
+        """A new configuration with some flat parameters replaced (validated again)."""
+        params = dict(self.parameters)
+        params.update(values)
+        return build_config(params, source=self.source)
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Flatten nested YAML mappings into dotted ROS 2 parameter names."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        if not isinstance(key, str):
+            raise ConfigError(f'parameter names must be strings, got {key!r} under {prefix!r}')
+        name = f'{prefix}.{key}' if prefix else key
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name))
+        else:
+            out[name] = value
+    return out
+
+
+def load_parameters(path: str | Path) -> dict[str, Any]:
+    """Read the ``/**`` section of a ROS 2 parameter file as flat, unvalidated values.
+
+    :raises ConfigError: the file is missing, is not YAML, or lacks ``/**: ros__parameters``.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding='utf-8')
+    except OSError as exc:
+        raise ConfigError(f'cannot read configuration {path}: {exc.strerror}') from exc
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'{path} is not valid YAML: {exc}') from exc
+    if not isinstance(doc, Mapping) or SHARED_SECTION not in doc:
+        raise ConfigError(f"{path} is not a ROS 2 parameter file with a '/**' section "
+                          "(expected '/**:' then 'ros__parameters:')")
+    for node, section in doc.items():
+        if not isinstance(section, Mapping) or 'ros__parameters' not in section:
+            raise ConfigError(f"{path}: section '{node}' must contain 'ros__parameters'")
+    shared = doc[SHARED_SECTION]['ros__parameters']
+    if not isinstance(shared, Mapping):
+        raise ConfigError(f"{path}: '/**: ros__parameters' must be a mapping")
+    return flatten(shared)
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse a command-line override ``name=value`` (the value is read as YAML).
+
+    :raises ConfigError: no ``=``, or an unknown name.
+    """
+    name, sep, raw = text.partition('=')
+    name = name.strip()
+    if not sep or not name:
+        raise ConfigError(f"override {text!r} must look like name=value, e.g. scenario.anchor=own")
+    spec_for(name)
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'override {text!r}: value is not valid YAML: {exc}') from exc
+    return name, value
+
+
+def load_config(path: str | Path, *, gains: str | None = None, duration: float | None = None,
+                overrides: Mapping[str, Any] | None = None) -> TeleopConfig:
+    """Load and validate a configuration file.
+
+    :param path: ROS 2 parameter file (``config/teleop.yaml``).
+    :param gains: gain preset replacing the file's ``gains`` (``low``, ``baseline``, ``high``).
+    :param duration: run length replacing ``scenario.duration``.
+    :param overrides: further flat parameter values replacing the file's.
+    :raises ConfigError: unreadable file, unknown or missing key, or a value out of range.
+    """
+    params = load_parameters(path)
+    if gains is not None:
+        params['gains'] = gains
+    if duration is not None:
+        params['scenario.duration'] = duration
+    if overrides:
+        params.update(overrides)
+    return build_config(params, source=str(path))
+
+
+def _validate(raw: Mapping[str, Any]) -> dict[str, ParamValue]:
+    for name in raw:
+        spec_for(name)
+    missing = sorted(set(SCHEMA) - set(raw))
+    if missing:
+        listed = ', '.join(missing[:6]) + (' ...' if len(missing) > 6 else '')
+        raise ConfigError(f'missing parameter(s): {listed}; every declared parameter must be set '
+                          '(see config/teleop.yaml for the full list)')
+    return {name: SCHEMA[name].check(value) for name, value in raw.items()}
+
+
+def _pair(value: ParamValue) -> tuple[float, float]:
+    assert isinstance(value, list)
+    return float(value[0]), float(value[1])
+
+
+def _forward_kinematics(arm: ArmParams, q: tuple[float, float]) -> tuple[float, float]:
+    # Only used to place the spring anchor; the dynamics use teleop_core.arm.
+    return (arm.l1 * math.cos(q[0]) + arm.l2 * math.cos(q[0] + q[1]),
+            arm.l1 * math.sin(q[0]) + arm.l2 * math.sin(q[0] + q[1]))
+
+
+def _side(p: Mapping[str, ParamValue], side: Side, anchor: tuple[float, float],
+          external_force: tuple[float, float]) -> SideConfig:
+    masses = _pair(p[f'{side.value}.arm.link_masses'])
+    lengths = _pair(p[f'{side.value}.arm.link_lengths'])
+    gravity = p['scenario.gravity']
+    assert isinstance(gravity, float)
+    imp = [p[f'{side.value}.impedance.{k}'] for k in ('mass', 'damping', 'stiffness')]
+    dist = p[f'{side.value}.disturbance.gain']
+    assert isinstance(dist, float)
+    return SideConfig(
+        side=side,
+        arm=ArmParams(masses[0], masses[1], lengths[0], lengths[1], gravity),
+        impedance=Impedance(*(float(x) for x in imp)),  # type: ignore[arg-type]
+        anchor=anchor,
+        viscous=_pair(p[f'{side.value}.friction.viscous']),
+        coulomb=_pair(p[f'{side.value}.friction.coulomb']),
+        disturbance_gain=dist,
+        q0=_pair(p[f'{side.value}.initial.position']),
+        qd0=_pair(p[f'{side.value}.initial.velocity']),
+        external_force=external_force,
+    )
+
+
+def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopConfig:
+    """Validate flat parameter values and build the typed configuration.
+
+    :raises ConfigError: unknown or missing key, value out of range, or inconsistent values
+        (centre range, operator profile, step versus publish rate).
+    """
+    p = _validate(raw)
+    f = {k: v for k, v in p.items() if isinstance(v, float)}
+
+    if not f['rbf.center_min'] < f['rbf.center_max'] and p['rbf.nodes'] != 1:
+        raise ConfigError(f"parameter 'rbf.center_min' = {f['rbf.center_min']:g} must be below "
+                          f"'rbf.center_max' = {f['rbf.center_max']:g}")
+    times = p['operator.switch_times']
+    forces = p['operator.forces']
+    assert isinstance(times, list) and isinstance(forces, list)
+    if any(b <= a for a, b in zip(times, times[1:])):
+        raise ConfigError(f"parameter 'operator.switch_times' must be strictly increasing, "
+                          f'got {times}')
+    if len(forces) != len(times) + 1:
+        raise ConfigError(f"parameter 'operator.forces' must have one element more than "
+                          f"'operator.switch_times' ({len(times) + 1}), got {len(forces)}")
+    dt, rate = f['timing.dt'], f['timing.publish_rate']
+    ratio = 1.0 / (rate * dt)
+    if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+        raise ConfigError(f"parameter 'timing.publish_rate' = {rate:g} Hz with 'timing.dt' = "
+                          f'{dt:g} s gives {ratio:g} steps per sample; it must be a whole number '
+                          '>= 1 (pick a rate that divides 1/dt)')
+    if abs(dt * 1e9 - round(dt * 1e9)) > 1e-3:
+        raise ConfigError(f"parameter 'timing.dt' = {dt!r} must be a whole number of nanoseconds")
+
+    gains = p['gains']
+    assert isinstance(gains, str) and gains in GAIN_PRESETS
+    controller = ControllerParams(
+        k=f[f'gain_presets.{gains}.k'], a=f[f'gain_presets.{gains}.a'],
+        sliding_lambda=f['controller.sliding_lambda'], lam=f['controller.lambda'],
+        gamma=f['controller.gamma'], psi=f['controller.psi'], upsilon=f['controller.upsilon'],
+        torque_limit=f['controller.torque_limit'], theta_hat0=f['controller.theta_hat0'],
+        d_hat0=f['controller.d_hat0'], accel_filter_tau=f['controller.accel_filter_tau'])
+    nodes = p['rbf.nodes']
+    assert isinstance(nodes, int)
+    rbf = RbfParams(nodes, f['rbf.center_min'], f['rbf.center_max'], f['rbf.width'])
+
+    anchor_mode = p['scenario.anchor']
+    assert isinstance(anchor_mode, str)
+    env_force = _pair(p['environment.force'])
+    sides = {}
+    for side in Side:
+        # Build once without the anchor to get geometry and start, then place the anchor.
+        provisional = _side(p, side, (0.0, 0.0), (0.0, 0.0))
+        sides[side] = provisional
+    own = {s: _forward_kinematics(c.arm, c.q0) for s, c in sides.items()}
+    anchors = {
+        'common': {s: own[Side.SLAVE] for s in Side},
+        'own': own,
+        'origin': {s: (0.0, 0.0) for s in Side},
+    }[anchor_mode]
+    master = replace(sides[Side.MASTER], anchor=anchors[Side.MASTER])
+    slave = replace(sides[Side.SLAVE], anchor=anchors[Side.SLAVE],
+                    external_force=(-env_force[0], -env_force[1]))
+    return TeleopConfig(
+        master=master, slave=slave, controller=controller, rbf=rbf,
+        forward_delay=f['channel.forward_delay'], backward_delay=f['channel.backward_delay'],
+        dt=dt, publish_rate=rate, duration=f['scenario.duration'], anchor_mode=anchor_mode,
+        gains=gains, operator=OperatorProfile(tuple(times), tuple(forces)),
+        min_decay_rate=f['lmi.min_decay_rate'], parameters=p, source=source)

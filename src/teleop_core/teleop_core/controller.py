@@ -1,0 +1,196 @@
+"""The adaptive RBF sliding-mode controller of one side (eq:err-m .. eq:adapt-d).
+
+For side i with counterpart j and the remote sample held from the channel
+(:math:`q_j, \\dot q_j, \\ddot q_j` at :math:`t - T`):
+
+* :math:`e_i = q_j(t-T) - q_i(t)`, :math:`r_i = \\dot e_i + \\Lambda_i e_i` (eq:err-m, eq:slide);
+* :math:`\\tau_i = k_i r_i + \\frac{r_i}{2a_i^2}\\hat\\theta_i\\lVert\\sigma_i\\rVert^2
+  + \\frac{r_i}{\\lVert r_i\\rVert + e^{-a_i t}}\\hat d_i` (eq:control), then saturated per joint;
+* :math:`\\dot{\\hat\\theta}_i = \\frac{\\lambda_i}{2a_i^2}r_i^Tr_i\\lVert\\sigma_i\\rVert^2
+  - \\psi_i\\hat\\theta_i` (eq:adapt-theta),
+  :math:`\\dot{\\hat d}_i = \\frac{\\gamma_i r_i^Tr_i}{\\lVert r_i\\rVert + e^{-a_i t}}
+  - \\upsilon_i\\hat d_i` (eq:adapt-d). The adaptive laws use r as is (not the saturated torque).
+
+The controller is sampled: it runs once per step h and holds its torque over the step. The
+estimates are advanced by the exact solution of their laws with the inputs held over the step
+(:math:`\\hat\\theta^+ = e^{-\\psi h}\\hat\\theta + u(1-e^{-\\psi h})/\\psi`), which keeps them
+non-negative for any h.
+
+The remote acceleration is not in a JointState; :func:`receive_remote` estimates it at the
+receiver from consecutive delayed velocity samples, low-pass filtered (PAPER_NOTES).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from teleop_core._jit import njit
+from teleop_core.config import ControllerParams, RbfParams
+from teleop_core.rbf import rbf_sqnorm
+
+__all__ = [
+    'AdaptiveController',
+    'adaptive_rates',
+    'control_law',
+    'controller_vector',
+    'receive_remote',
+    'side_control',
+]
+
+# Side state vector: arm, estimates and the held remote sample.
+S_Q, S_QD, S_THETA, S_D = 0, 2, 4, 5
+S_QR, S_QDR, S_QDDR, S_STAMP, S_COUNT = 6, 8, 10, 12, 13
+S_SIZE = 14
+# Controller outputs of the last step.
+O_TAU, O_R, O_E, O_SIG2, O_SAT, O_TAU_RAW = 0, 2, 4, 6, 7, 8
+O_SIZE = 10
+# Controller parameter vector.
+C_K, C_A, C_LAMBDA, C_LAM, C_GAMMA, C_PSI, C_UPS, C_TMAX, C_ATAU, C_INVW2 = range(10)
+C_SIZE = 10
+
+
+def controller_vector(c: ControllerParams, rbf: RbfParams) -> np.ndarray:
+    """Pack controller gains and the RBF width into the kernel's parameter vector."""
+    v = np.empty(C_SIZE)
+    v[[C_K, C_A, C_LAMBDA, C_LAM, C_GAMMA, C_PSI, C_UPS, C_TMAX, C_ATAU]] = (
+        c.k, c.a, c.sliding_lambda, c.lam, c.gamma, c.psi, c.upsilon, c.torque_limit,
+        c.accel_filter_tau)
+    v[C_INVW2] = 1.0 / (rbf.width * rbf.width)
+    return v
+
+
+@njit
+def _exact_leak(x: float, u: float, leak: float, h: float) -> float:
+    # Exact solution of x' = u - leak x over h with u held.
+    decay = math.exp(-leak * h)
+    return x * decay - u * math.expm1(-leak * h) / leak
+
+
+@njit
+def side_control(cp: np.ndarray, centers: np.ndarray, s: np.ndarray, t: float, h: float,
+                 out: np.ndarray) -> None:
+    """One controller period at time ``t``: torque into ``out``, estimates advanced in ``s``.
+
+    Implements eq:err-m/eq:err-s, eq:slide, eq:control (saturated), eq:adapt-theta, eq:adapt-d.
+    """
+    lam = cp[C_LAMBDA]
+    e0 = s[S_QR] - s[S_Q]
+    e1 = s[S_QR + 1] - s[S_Q + 1]
+    r0 = (s[S_QDR] - s[S_QD]) + lam * e0
+    r1 = (s[S_QDR + 1] - s[S_QD + 1]) + lam * e1
+    # X_i = [qdd_j, qd_j, q_j](t - T), [qd_i, q_i](t)
+    x = np.empty(10)
+    x[0], x[1] = s[S_QDDR], s[S_QDDR + 1]
+    x[2], x[3] = s[S_QDR], s[S_QDR + 1]
+    x[4], x[5] = s[S_QR], s[S_QR + 1]
+    x[6], x[7] = s[S_QD], s[S_QD + 1]
+    x[8], x[9] = s[S_Q], s[S_Q + 1]
+    sig2 = rbf_sqnorm(x, centers, cp[C_INVW2])
+    a = cp[C_A]
+    rr = r0 * r0 + r1 * r1
+    rn = math.sqrt(rr)
+    ea = math.exp(-a * t)
+    theta, d = s[S_THETA], s[S_D]
+    gain = cp[C_K] + theta * sig2 / (2.0 * a * a) + d / (rn + ea)
+    tmax = cp[C_TMAX]
+    t0, t1 = gain * r0, gain * r1
+    out[O_TAU_RAW], out[O_TAU_RAW + 1] = t0, t1
+    sat = 0.0
+    if t0 > tmax or t0 < -tmax:
+        t0 = tmax if t0 > 0 else -tmax
+        sat = 1.0
+    if t1 > tmax or t1 < -tmax:
+        t1 = tmax if t1 > 0 else -tmax
+        sat = 1.0
+    out[O_TAU], out[O_TAU + 1] = t0, t1
+    out[O_R], out[O_R + 1] = r0, r1
+    out[O_E], out[O_E + 1] = e0, e1
+    out[O_SIG2] = sig2
+    out[O_SAT] = sat
+    s[S_THETA] = _exact_leak(theta, cp[C_LAM] / (2.0 * a * a) * rr * sig2, cp[C_PSI], h)
+    s[S_D] = _exact_leak(d, cp[C_GAMMA] * rr / (rn + ea), cp[C_UPS], h)
+
+
+@njit
+def receive_remote(cp: np.ndarray, s: np.ndarray, stamp: float, q0: float, q1: float,
+                   qd0: float, qd1: float) -> None:
+    """Hold a newly arrived (already delayed) remote sample; update the acceleration estimate.
+
+    The estimate is the difference of consecutive delayed velocities over their stamp interval,
+    through a first-order filter of time constant ``accel_filter_tau`` (0: unfiltered).
+    """
+    if s[S_COUNT] > 0.0:
+        dts = stamp - s[S_STAMP]
+        if dts > 0.0:
+            raw0 = (qd0 - s[S_QDR]) / dts
+            raw1 = (qd1 - s[S_QDR + 1]) / dts
+            tau_f = cp[C_ATAU]
+            alpha = 1.0 if tau_f <= 0.0 else -math.expm1(-dts / tau_f)
+            s[S_QDDR] += alpha * (raw0 - s[S_QDDR])
+            s[S_QDDR + 1] += alpha * (raw1 - s[S_QDDR + 1])
+    s[S_QR], s[S_QR + 1] = q0, q1
+    s[S_QDR], s[S_QDR + 1] = qd0, qd1
+    s[S_STAMP] = stamp
+    s[S_COUNT] += 1.0
+
+
+def control_law(params: ControllerParams, r: np.ndarray, sigma_sq: float, theta_hat: float,
+                d_hat: float, t: float) -> np.ndarray:
+    """Unsaturated torque of eq:control for sliding variable ``r`` (reference implementation)."""
+    r = np.asarray(r, dtype=float)
+    a = params.a
+    return (params.k * r + r / (2 * a * a) * theta_hat * sigma_sq
+            + r / (np.linalg.norm(r) + math.exp(-a * t)) * d_hat)
+
+
+def adaptive_rates(params: ControllerParams, r: np.ndarray, sigma_sq: float, theta_hat: float,
+                   d_hat: float, t: float) -> tuple[float, float]:
+    """(d theta_hat/dt, d d_hat/dt) of eq:adapt-theta and eq:adapt-d."""
+    r = np.asarray(r, dtype=float)
+    a = params.a
+    rr = float(r @ r)
+    th = params.lam / (2 * a * a) * rr * sigma_sq - params.psi * theta_hat
+    dd = params.gamma * rr / (float(np.linalg.norm(r)) + math.exp(-a * t)) - params.upsilon * d_hat
+    return th, dd
+
+
+class AdaptiveController:
+    """Typed view of one side's controller state, for users and tests.
+
+    The state lives in a flat vector shared with the compiled stepper; this class only reads and
+    writes it. Use :class:`teleop_core.stepper.SideStepper` to run a side.
+    """
+
+    def __init__(self, params: ControllerParams, rbf: RbfParams):
+        self.params = params
+        self.rbf = rbf
+        self.vector = controller_vector(params, rbf)
+        self.centers = rbf.centers()
+        self.state = np.zeros(S_SIZE)
+        self.state[S_THETA] = params.theta_hat0
+        self.state[S_D] = params.d_hat0
+        self.out = np.zeros(O_SIZE)
+
+    @property
+    def theta_hat(self) -> float:
+        """Current weight-norm estimate."""
+        return float(self.state[S_THETA])
+
+    @property
+    def d_hat(self) -> float:
+        """Current uncertainty-bound estimate."""
+        return float(self.state[S_D])
+
+    def update(self, q: np.ndarray, qd: np.ndarray, t: float, h: float) -> np.ndarray:
+        """Run one controller period for local state (q, qd); return the saturated torque."""
+        self.state[S_Q:S_Q + 2] = q
+        self.state[S_QD:S_QD + 2] = qd
+        side_control(self.vector, self.centers, self.state, float(t), float(h), self.out)
+        return self.out[O_TAU:O_TAU + 2].copy()
+
+    def receive(self, stamp: float, q: np.ndarray, qd: np.ndarray) -> None:
+        """Hold a delayed remote sample."""
+        receive_remote(self.vector, self.state, float(stamp), float(q[0]), float(q[1]),
+                       float(qd[0]), float(qd[1]))

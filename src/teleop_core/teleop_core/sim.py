@@ -1,0 +1,181 @@
+"""The offline closed loop: both sides and an in-process constant-delay channel, no DDS.
+
+Per step k (time t_k), in this order, so that T = 0 is symmetric:
+
+1. every ``publish_every`` steps both sides publish (q, qd) stamped t_k into their delay line;
+2. each side takes the samples due at t_k (stamp + T <= t_k) from the other side's line;
+3. both controllers run at t_k; published steps are logged (state, torque, controller state);
+4. both arms are integrated to t_{k+1}.
+
+This is the same stepper the side nodes run (:mod:`teleop_core.stepper`) and the same delay line
+(:mod:`teleop_core.delay`); only the scheduling differs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from teleop_core._jit import njit
+from teleop_core.arm import _step_force
+from teleop_core.config import Side, TeleopConfig
+from teleop_core.controller import (
+    O_E,
+    O_R,
+    O_SAT,
+    O_SIG2,
+    O_TAU,
+    S_D,
+    S_Q,
+    S_QD,
+    S_THETA,
+    receive_remote,
+    side_control,
+)
+from teleop_core.delay import dl_due, dl_push
+from teleop_core.metrics import GainMetrics, gain_metrics
+from teleop_core.arm import rk4_step
+from teleop_core.stepper import SideStepper
+
+__all__ = ['LOG_COLUMNS', 'SideLog', 'SimResult', 'simulate']
+
+LOG_COLUMNS = ('t', 'q1', 'q2', 'qd1', 'qd2', 'tau1', 'tau2', 'r1', 'r2', 'e1', 'e2',
+               'theta_hat', 'd_hat', 'sigma_sq', 'saturated', 'operator_force')
+_NCOL = len(LOG_COLUMNS)
+
+
+@njit
+def _log_row(log: np.ndarray, row: int, t: float, s: np.ndarray, o: np.ndarray,
+             force: float) -> None:
+    log[row, 0] = t
+    log[row, 1], log[row, 2] = s[S_Q], s[S_Q + 1]
+    log[row, 3], log[row, 4] = s[S_QD], s[S_QD + 1]
+    log[row, 5], log[row, 6] = o[O_TAU], o[O_TAU + 1]
+    log[row, 7], log[row, 8] = o[O_R], o[O_R + 1]
+    log[row, 9], log[row, 10] = o[O_E], o[O_E + 1]
+    log[row, 11], log[row, 12] = s[S_THETA], s[S_D]
+    log[row, 13], log[row, 14] = o[O_SIG2], o[O_SAT]
+    log[row, 15] = force
+
+
+@njit
+def _deliver(line_stamps: np.ndarray, line_data: np.ndarray, line_meta: np.ndarray, t_ns: int,
+             delay_ns: int, cp: np.ndarray, s: np.ndarray) -> None:
+    while True:
+        slot = dl_due(line_stamps, line_meta, t_ns, delay_ns)
+        if slot < 0:
+            return
+        d = line_data[slot]
+        receive_remote(cp, s, line_stamps[slot] * 1e-9, d[0], d[1], d[2], d[3])
+
+
+@njit
+def closed_loop(pm: np.ndarray, ps: np.ndarray, cpm: np.ndarray, cps: np.ndarray,
+                centers: np.ndarray, op_times: np.ndarray, op_forces: np.ndarray,
+                no_times: np.ndarray, no_forces: np.ndarray,
+                sm: np.ndarray, ss: np.ndarray, om: np.ndarray, os_: np.ndarray,
+                fwd_stamps: np.ndarray, fwd_data: np.ndarray, fwd_meta: np.ndarray,
+                bwd_stamps: np.ndarray, bwd_data: np.ndarray, bwd_meta: np.ndarray,
+                tm_ns: int, ts_ns: int, h_ns: int, pub_every: int, k0: int, k1: int,
+                log_m: np.ndarray, log_s: np.ndarray) -> None:
+    """Steps [k0, k1) of the closed loop; see the module docstring for the order."""
+    h = h_ns * 1e-9
+    for k in range(k0, k1):
+        t_ns = k * h_ns
+        t = t_ns * 1e-9
+        publish = k % pub_every == 0
+        if publish:
+            dl_push(fwd_stamps, fwd_data, fwd_meta, t_ns, sm[S_Q], sm[S_Q + 1], sm[S_QD],
+                    sm[S_QD + 1])
+            dl_push(bwd_stamps, bwd_data, bwd_meta, t_ns, ss[S_Q], ss[S_Q + 1], ss[S_QD],
+                    ss[S_QD + 1])
+        _deliver(fwd_stamps, fwd_data, fwd_meta, t_ns, tm_ns, cps, ss)
+        _deliver(bwd_stamps, bwd_data, bwd_meta, t_ns, ts_ns, cpm, sm)
+        side_control(cpm, centers, sm, t, h, om)
+        side_control(cps, centers, ss, t, h, os_)
+        if publish:
+            row = k // pub_every
+            _log_row(log_m, row, t, sm, om, _step_force(op_times, op_forces, t))
+            _log_row(log_s, row, t, ss, os_, 0.0)
+        rk4_step(pm, sm[0:4], om[O_TAU:O_TAU + 2], t, h, op_times, op_forces)
+        rk4_step(ps, ss[0:4], os_[O_TAU:O_TAU + 2], t, h, no_times, no_forces)
+
+
+@dataclass(frozen=True)
+class SideLog:
+    """What one side published during a run, one row per published sample."""
+
+    data: np.ndarray
+
+    def __getitem__(self, column: str) -> np.ndarray:
+        """Column by name (see LOG_COLUMNS)."""
+        return self.data[:, LOG_COLUMNS.index(column)]
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times, s."""
+        return self['t']
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint positions, (N, 2)."""
+        return self.data[:, 1:3]
+
+    @property
+    def tau(self) -> np.ndarray:
+        """Applied (saturated) torques, (N, 2)."""
+        return self.data[:, 5:7]
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Logs of both sides and the gain-table metrics of one run."""
+
+    config: TeleopConfig
+    master: SideLog
+    slave: SideLog
+    metrics: GainMetrics
+
+
+def _line(delay: float, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    cap = math.ceil(delay * rate) + 4
+    return np.zeros(cap, dtype=np.int64), np.zeros((cap, 4)), np.zeros(2, dtype=np.int64)
+
+
+def simulate(config: TeleopConfig, *,
+             progress: Callable[[float], None] | None = None,
+             chunk_seconds: float = 1.0) -> SimResult:
+    """Run the closed loop for ``config.duration`` and return logs and metrics.
+
+    :param progress: called with the simulated time after each chunk (for a progress bar).
+    :param chunk_seconds: simulated time per compiled call between progress reports.
+    """
+    master = SideStepper(config, Side.MASTER)
+    slave = SideStepper(config, Side.SLAVE)
+    h_ns = master.h_ns
+    pub_every = config.publish_every
+    n_steps = config.n_steps
+    n_pub = (n_steps + pub_every - 1) // pub_every
+    log_m = np.zeros((n_pub, _NCOL))
+    log_s = np.zeros((n_pub, _NCOL))
+    fwd = _line(config.forward_delay, config.publish_rate)
+    bwd = _line(config.backward_delay, config.publish_rate)
+    tm_ns = round(config.forward_delay * 1e9)
+    ts_ns = round(config.backward_delay * 1e9)
+    chunk = max(1, round(chunk_seconds / config.dt))
+    no_op = np.zeros(0)
+    for k0 in range(0, n_steps, chunk):
+        k1 = min(n_steps, k0 + chunk)
+        closed_loop(master.arm.params, slave.arm.params, master.controller.vector,
+                    slave.controller.vector, master.controller.centers,
+                    master.arm.op_times, master.arm.op_forces, no_op, no_op,
+                    master.state, slave.state, master.out, slave.out, *fwd, *bwd,
+                    tm_ns, ts_ns, h_ns, pub_every, k0, k1, log_m, log_s)
+        if progress is not None:
+            progress(k1 * config.dt)
+    ml, sl = SideLog(log_m), SideLog(log_s)
+    metrics = gain_metrics(ml.t, ml.q, sl.q, ml.tau)
+    return SimResult(config, ml, sl, metrics)

@@ -1,0 +1,132 @@
+"""One side's arm and controller advanced together by a fixed step, free of any I/O.
+
+Each step at time t_k: the controller runs on the local state and the held remote sample
+(:func:`teleop_core.controller.side_control`), then the arm is integrated over [t_k, t_k + h]
+with that torque held (classical RK4, :func:`teleop_core.arm.rk4_step`). Remote samples arrive
+through :meth:`SideStepper.receive` and are held until the next one. Time is kept as an integer
+step count so that long runs do not drift.
+
+The offline simulator and the ROS side node run this same stepper (the node calls
+:meth:`SideStepper.advance` to catch up with the wall clock).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from teleop_core._jit import njit
+from teleop_core.arm import FoldedArm, rk4_step
+from teleop_core.config import Side, TeleopConfig
+from teleop_core.controller import (
+    O_SIZE,
+    O_TAU,
+    S_D,
+    S_Q,
+    S_QD,
+    S_QR,
+    S_THETA,
+    AdaptiveController,
+    side_control,
+)
+from teleop_core.validate import vec2
+
+__all__ = ['SideStepper', 'side_advance', 'side_step']
+
+
+@njit
+def side_step(p: np.ndarray, cp: np.ndarray, centers: np.ndarray, op_times: np.ndarray,
+              op_forces: np.ndarray, s: np.ndarray, k: int, h_ns: int, out: np.ndarray) -> None:
+    """Step ``k``: controller at t_k, then RK4 of the arm (state ``s[0:4]``) to t_{k+1}."""
+    h = h_ns * 1e-9
+    t = k * h_ns * 1e-9
+    side_control(cp, centers, s, t, h, out)
+    rk4_step(p, s[0:4], out[O_TAU:O_TAU + 2], t, h, op_times, op_forces)
+
+
+@njit
+def side_advance(p: np.ndarray, cp: np.ndarray, centers: np.ndarray, op_times: np.ndarray,
+                 op_forces: np.ndarray, s: np.ndarray, k0: int, n: int, h_ns: int,
+                 out: np.ndarray) -> None:
+    """``n`` consecutive steps from step index ``k0`` (remote sample held throughout)."""
+    for k in range(k0, k0 + n):
+        side_step(p, cp, centers, op_times, op_forces, s, k, h_ns, out)
+
+
+class SideStepper:
+    """Arm plus controller of one side, stepping at ``config.dt``.
+
+    :param config: the validated scenario.
+    :param side: which side this is; selects the arm, the impedance and the operator input.
+    """
+
+    def __init__(self, config: TeleopConfig, side: Side | str):
+        self.side = Side(side)
+        self.config = config
+        sc = config.side(self.side)
+        op = config.operator
+        times, forces = (op.switch_times, op.forces) if self.side is Side.MASTER else ((), ())
+        self.arm = FoldedArm(sc, operator_times=times, operator_forces=forces)
+        self.controller = AdaptiveController(config.controller, config.rbf)
+        self.h_ns = round(config.dt * 1e9)
+        self.k = 0
+        s = self.controller.state
+        s[S_Q:S_Q + 2] = sc.q0
+        s[S_QD:S_QD + 2] = sc.qd0
+        # History before t = 0: the remote side's initial state, at rest.
+        s[S_QR:S_QR + 2] = config.side(self.side.remote).q0
+        self.out = np.zeros(O_SIZE)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The flat side state (arm, estimates, held remote sample); see controller.S_*."""
+        return self.controller.state
+
+    @property
+    def t(self) -> float:
+        """Current time, s."""
+        return self.k * self.h_ns * 1e-9
+
+    @property
+    def t_ns(self) -> int:
+        """Current time, ns."""
+        return self.k * self.h_ns
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint positions."""
+        return self.state[S_Q:S_Q + 2].copy()
+
+    @property
+    def qd(self) -> np.ndarray:
+        """Joint velocities."""
+        return self.state[S_QD:S_QD + 2].copy()
+
+    @property
+    def estimates(self) -> tuple[float, float]:
+        """(theta_hat, d_hat)."""
+        return float(self.state[S_THETA]), float(self.state[S_D])
+
+    @property
+    def torque(self) -> np.ndarray:
+        """Saturated torque applied over the last step."""
+        return self.out[O_TAU:O_TAU + 2].copy()
+
+    def receive(self, stamp_ns: int, q: object, qd: object) -> None:
+        """Hold a remote sample that has already been delayed by the channel.
+
+        :raises SampleError: malformed or non-finite sample.
+        """
+        self.controller.receive(stamp_ns * 1e-9, vec2(q, 'remote q'), vec2(qd, 'remote qd'))
+
+    def step(self) -> None:
+        """Advance one step."""
+        self.advance(1)
+
+    def advance(self, n: int) -> None:
+        """Advance ``n`` steps with the current remote sample held."""
+        if n < 0:
+            raise ValueError(f'n must be >= 0, got {n}')
+        a = self.arm
+        side_advance(a.params, self.controller.vector, self.controller.centers, a.op_times,
+                     a.op_forces, self.state, self.k, n, self.h_ns, self.out)
+        self.k += n

@@ -1,0 +1,1 @@
+"""Offline delay certificate for the teleoperation loop."""

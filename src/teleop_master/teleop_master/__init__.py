@@ -1,0 +1,1 @@
+"""Master side nodes of the bilateral teleoperator."""

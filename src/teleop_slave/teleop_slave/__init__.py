@@ -1,0 +1,1 @@
+"""Slave side nodes of the bilateral teleoperator."""
