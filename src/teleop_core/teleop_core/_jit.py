@@ -10,7 +10,8 @@ under a debugger or a coverage tool).
 from __future__ import annotations
 
 import os
-from typing import Any, Callable, TypeVar, cast
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
 
 F = TypeVar('F', bound=Callable[..., Any])
 

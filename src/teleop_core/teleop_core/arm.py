@@ -1,14 +1,14 @@
-"""The 2R point-mass arm, bare and with the operator/environment impedance folded in.
+r"""The 2R point-mass arm, bare and with the operator/environment impedance folded in.
 
 Model (PAPER_NOTES, "Arm model"): masses at the link ends, angles from the horizontal, gravity
 along -y. The printed C, G, J of the paper have typos; this module implements the standard model.
 
-* bare arm: :math:`M_q(q)\\ddot q + C_q(q,\\dot q)\\dot q + G_q(q) = \\tau`;
+* bare arm: :math:`M_q(q)\ddot q + C_q(q,\dot q)\dot q + G_q(q) = \tau`;
 * folded (eq:finaldyn, eq:finaldyn_f):
-  :math:`M_i = M_q + J^T M_k J`, :math:`C_i = C_q + J^T M_k \\dot J + J^T B_k J`,
-  :math:`G_i = G_q + J^T K_k (H(q) - x_a)`, plus friction :math:`f_c = f_d\\dot q + k\\sin q`,
-  disturbance :math:`f = g_d [q_1\\dot q_1 \\sin t, q_2 \\dot q_2 \\sin t]` and the task-space
-  force :math:`\\tau_{ext} = J^T (f_{const} + [f_h^*(t), 0])`.
+  :math:`M_i = M_q + J^T M_k J`, :math:`C_i = C_q + J^T M_k \dot J + J^T B_k J`,
+  :math:`G_i = G_q + J^T K_k (H(q) - x_a)`, plus friction :math:`f_c = f_d\dot q + k\sin q`,
+  disturbance :math:`f = g_d [q_1\dot q_1 \sin t, q_2 \dot q_2 \sin t]` and the task-space
+  force :math:`\tau_{ext} = J^T (f_{const} + [f_h^*(t), 0])`.
 
 The kernels work on a flat parameter vector (indices ``P_*``) so that the compiled inner loop can
 use them; :class:`TwoLinkArm` and :class:`FoldedArm` are the typed public face.
@@ -131,13 +131,13 @@ def _step_force(times: np.ndarray, forces: np.ndarray, t: float) -> float:
     # Right-continuous piecewise constant profile; forces has len(times) + 1 entries.
     if forces.shape[0] == 0:
         return 0.0
-    return forces[np.searchsorted(times, t, side='right')]
+    return float(forces[np.searchsorted(times, t, side='right')])
 
 
 @njit
 def acceleration(p: np.ndarray, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, t: float,
                  op_times: np.ndarray, op_forces: np.ndarray) -> np.ndarray:
-    """qdd of eq:finaldyn_f: M_i qdd = tau + tau_ext - C_i qd - G_i - f_i - f_ci.
+    """Qdd of eq:finaldyn_f: M_i qdd = tau + tau_ext - C_i qd - G_i - f_i - f_ci.
 
     Written out for 2x2 (closed-form solve, no temporaries) because it runs four times per step.
     """

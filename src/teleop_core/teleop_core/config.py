@@ -8,10 +8,11 @@ works from.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +41,7 @@ __all__ = [
 SHARED_SECTION = '/**'
 
 
-class Side(str, Enum):
+class Side(StrEnum):
     """One side of the teleoperator."""
 
     MASTER = 'master'
@@ -267,9 +268,14 @@ def _validate(raw: Mapping[str, Any]) -> dict[str, ParamValue]:
     return {name: SCHEMA[name].check(value) for name, value in raw.items()}
 
 
-def _pair(value: ParamValue) -> tuple[float, float]:
+def _floats(value: ParamValue) -> list[float]:
     assert isinstance(value, list)
-    return float(value[0]), float(value[1])
+    return [float(v) for v in value]
+
+
+def _pair(value: ParamValue) -> tuple[float, float]:
+    v = _floats(value)
+    return v[0], v[1]
 
 
 def _forward_kinematics(arm: ArmParams, q: tuple[float, float]) -> tuple[float, float]:
@@ -313,10 +319,9 @@ def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopC
     if not f['rbf.center_min'] < f['rbf.center_max'] and p['rbf.nodes'] != 1:
         raise ConfigError(f"parameter 'rbf.center_min' = {f['rbf.center_min']:g} must be below "
                           f"'rbf.center_max' = {f['rbf.center_max']:g}")
-    times = p['operator.switch_times']
-    forces = p['operator.forces']
-    assert isinstance(times, list) and isinstance(forces, list)
-    if any(b <= a for a, b in zip(times, times[1:])):
+    times = _floats(p['operator.switch_times'])
+    forces = _floats(p['operator.forces'])
+    if any(b <= a for a, b in itertools.pairwise(times)):
         raise ConfigError(f"parameter 'operator.switch_times' must be strictly increasing, "
                           f'got {times}')
     if len(forces) != len(times) + 1:
@@ -332,7 +337,8 @@ def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopC
         raise ConfigError(f"parameter 'timing.dt' = {dt!r} must be a whole number of nanoseconds")
 
     gains = p['gains']
-    assert isinstance(gains, str) and gains in GAIN_PRESETS
+    assert isinstance(gains, str)
+    assert gains in GAIN_PRESETS
     controller = ControllerParams(
         k=f[f'gain_presets.{gains}.k'], a=f[f'gain_presets.{gains}.a'],
         sliding_lambda=f['controller.sliding_lambda'], lam=f['controller.lambda'],
@@ -353,9 +359,9 @@ def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopC
         sides[side] = provisional
     own = {s: _forward_kinematics(c.arm, c.q0) for s, c in sides.items()}
     anchors = {
-        'common': {s: own[Side.SLAVE] for s in Side},
+        'common': dict.fromkeys(Side, own[Side.SLAVE]),
         'own': own,
-        'origin': {s: (0.0, 0.0) for s in Side},
+        'origin': dict.fromkeys(Side, (0.0, 0.0)),
     }[anchor_mode]
     master = replace(sides[Side.MASTER], anchor=anchors[Side.MASTER])
     slave = replace(sides[Side.SLAVE], anchor=anchors[Side.SLAVE],

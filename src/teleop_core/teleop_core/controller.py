@@ -1,19 +1,19 @@
-"""The adaptive RBF sliding-mode controller of one side (eq:err-m .. eq:adapt-d).
+r"""The adaptive RBF sliding-mode controller of one side (eq:err-m .. eq:adapt-d).
 
 For side i with counterpart j and the remote sample held from the channel
-(:math:`q_j, \\dot q_j, \\ddot q_j` at :math:`t - T`):
+(:math:`q_j, \dot q_j, \ddot q_j` at :math:`t - T`):
 
-* :math:`e_i = q_j(t-T) - q_i(t)`, :math:`r_i = \\dot e_i + \\Lambda_i e_i` (eq:err-m, eq:slide);
-* :math:`\\tau_i = k_i r_i + \\frac{r_i}{2a_i^2}\\hat\\theta_i\\lVert\\sigma_i\\rVert^2
-  + \\frac{r_i}{\\lVert r_i\\rVert + e^{-a_i t}}\\hat d_i` (eq:control), then saturated per joint;
-* :math:`\\dot{\\hat\\theta}_i = \\frac{\\lambda_i}{2a_i^2}r_i^Tr_i\\lVert\\sigma_i\\rVert^2
-  - \\psi_i\\hat\\theta_i` (eq:adapt-theta),
-  :math:`\\dot{\\hat d}_i = \\frac{\\gamma_i r_i^Tr_i}{\\lVert r_i\\rVert + e^{-a_i t}}
-  - \\upsilon_i\\hat d_i` (eq:adapt-d). The adaptive laws use r as is (not the saturated torque).
+* :math:`e_i = q_j(t-T) - q_i(t)`, :math:`r_i = \dot e_i + \Lambda_i e_i` (eq:err-m, eq:slide);
+* :math:`\tau_i = k_i r_i + \frac{r_i}{2a_i^2}\hat\theta_i\lVert\sigma_i\rVert^2
+  + \frac{r_i}{\lVert r_i\rVert + e^{-a_i t}}\hat d_i` (eq:control), then saturated per joint;
+* :math:`\dot{\hat\theta}_i = \frac{\lambda_i}{2a_i^2}r_i^Tr_i\lVert\sigma_i\rVert^2
+  - \psi_i\hat\theta_i` (eq:adapt-theta),
+  :math:`\dot{\hat d}_i = \frac{\gamma_i r_i^Tr_i}{\lVert r_i\rVert + e^{-a_i t}}
+  - \upsilon_i\hat d_i` (eq:adapt-d). The adaptive laws use r as is (not the saturated torque).
 
 The controller is sampled: it runs once per step h and holds its torque over the step. The
 estimates are advanced by the exact solution of their laws with the inputs held over the step
-(:math:`\\hat\\theta^+ = e^{-\\psi h}\\hat\\theta + u(1-e^{-\\psi h})/\\psi`), which keeps them
+(:math:`\hat\theta^+ = e^{-\psi h}\hat\theta + u(1-e^{-\psi h})/\psi`), which keeps them
 non-negative for any h.
 
 The remote acceleration is not in a JointState; :func:`receive_remote` estimates it at the
@@ -141,8 +141,9 @@ def control_law(params: ControllerParams, r: np.ndarray, sigma_sq: float, theta_
     """Unsaturated torque of eq:control for sliding variable ``r`` (reference implementation)."""
     r = np.asarray(r, dtype=float)
     a = params.a
-    return (params.k * r + r / (2 * a * a) * theta_hat * sigma_sq
-            + r / (np.linalg.norm(r) + math.exp(-a * t)) * d_hat)
+    tau: np.ndarray = (params.k * r + r / (2 * a * a) * theta_hat * sigma_sq
+                       + r / (np.linalg.norm(r) + math.exp(-a * t)) * d_hat)
+    return tau
 
 
 def adaptive_rates(params: ControllerParams, r: np.ndarray, sigma_sq: float, theta_hat: float,

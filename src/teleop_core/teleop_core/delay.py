@@ -42,14 +42,16 @@ def dl_push(stamps: np.ndarray, data: np.ndarray, meta: np.ndarray, stamp: int,
 
 @njit
 def dl_due(stamps: np.ndarray, meta: np.ndarray, t: int, delay: int) -> int:
-    """Slot of the oldest sample due at ``t`` (stamp + delay <= t), removed from the queue; -1 if
-    none is due."""
+    """Slot of the oldest sample due at ``t`` (stamp + delay <= t), taken off the queue.
+
+    Returns -1 when none is due.
+    """
     if meta[_HEAD] == meta[_TAIL]:
         return -1
     slot = meta[_HEAD] % stamps.shape[0]
     if stamps[slot] + delay <= t:
         meta[_HEAD] += 1
-        return slot
+        return int(slot)
     return -1
 
 

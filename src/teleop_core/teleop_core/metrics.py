@@ -40,8 +40,11 @@ class GainMetrics:
 
 def settling_time(t: np.ndarray, err: np.ndarray,
                   threshold: float = SETTLING_THRESHOLD) -> float | None:
-    """First time after which ``|err|`` stays below ``threshold``; None if the last sample is not
-    below it (the run never settles); ``t[0]`` if it never leaves the band."""
+    """First time after which ``|err|`` stays below ``threshold``.
+
+    None if the last sample is not below it (the run never settles); ``t[0]`` if it never leaves
+    the band.
+    """
     above = np.flatnonzero(np.abs(err) >= threshold)
     if above.size == 0:
         return float(t[0])

@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum
-from typing import Union
+from enum import StrEnum
 
 from teleop_core.errors import ConfigError
 
@@ -27,14 +26,14 @@ __all__ = [
     'spec_for',
 ]
 
-ParamValue = Union[bool, int, float, str, list[float], list[int], list[str]]
+ParamValue = bool | int | float | str | list[float] | list[int] | list[str]
 
 SIDES = ('master', 'slave')
 GAIN_PRESETS = ('low', 'baseline', 'high')
 ANCHOR_MODES = ('common', 'own', 'origin')
 
 
-class Kind(str, Enum):
+class Kind(StrEnum):
     """Parameter types, named as ROS 2 names them."""
 
     DOUBLE = 'double'
@@ -47,9 +46,9 @@ class Kind(str, Enum):
 class ParamSpec:
     """One declared parameter.
 
-    ``low``/``high`` are inclusive bounds unless ``low_open``/``high_open`` say otherwise; ``length``
-    fixes the length of an array (``None``: any length of at least ``min_length``); ``choices``
-    restricts a string.
+    ``low``/``high`` are inclusive bounds unless ``low_open``/``high_open`` say otherwise;
+    ``length`` fixes the length of an array (``None``: any length of at least ``min_length``);
+    ``choices`` restricts a string.
     """
 
     name: str

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from teleop_core._jit import njit
-from teleop_core.arm import _step_force
+from teleop_core.arm import _step_force, rk4_step
 from teleop_core.config import Side, TeleopConfig
 from teleop_core.controller import (
     O_E,
@@ -37,7 +37,6 @@ from teleop_core.controller import (
 )
 from teleop_core.delay import dl_due, dl_push
 from teleop_core.metrics import GainMetrics, gain_metrics
-from teleop_core.arm import rk4_step
 from teleop_core.stepper import SideStepper
 
 __all__ = ['LOG_COLUMNS', 'SideLog', 'SimResult', 'simulate']

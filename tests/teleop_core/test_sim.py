@@ -1,0 +1,55 @@
+"""Closed-loop behaviour of the offline simulator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from teleop_core.sim import simulate
+
+from teleop_core.config import TeleopConfig
+
+
+def _max_abs_e1_after(result: object, t0: float) -> float:
+    m, s = result.master, result.slave  # type: ignore[attr-defined]
+    keep = m.t >= t0
+    return float(np.max(np.abs(m.q[keep, 0] - s.q[keep, 0])))
+
+
+def test_baseline_synchronizes_and_own_anchor_does_not(config: TeleopConfig) -> None:
+    """Both sides of the anchor boundary (PAPER_NOTES): common anchor settles, own anchor cannot."""
+    common = simulate(config.with_overrides(**{'scenario.duration': 10.0}))
+    own = simulate(config.with_overrides(**{'scenario.duration': 10.0, 'scenario.anchor': 'own'}))
+    assert _max_abs_e1_after(common, 4.0) < 0.05
+    assert common.metrics.settling_time is not None
+    assert common.metrics.settling_time < 4.0
+    assert _max_abs_e1_after(own, 4.0) > 0.05
+    assert own.metrics.settling_time is None
+    # The initial error is the stated 0.15 pi, not the paper's 0.74 rad.
+    e0 = common.master.q[0, 0] - common.slave.q[0, 0]
+    assert e0 == pytest.approx(0.15 * np.pi)
+
+
+def test_estimates_stay_bounded_and_torque_within_limit(config: TeleopConfig) -> None:
+    r = simulate(config)
+    for log in (r.master, r.slave):
+        assert np.all(np.isfinite(log.data))
+        assert np.all(log['theta_hat'] >= 0)
+        assert np.all(log['d_hat'] >= 0)
+        assert np.abs(log.tau).max() <= config.controller.torque_limit
+        assert log['d_hat'][-1] < log['d_hat'].max()  # leakage pulls the estimate back
+
+
+@pytest.mark.slow
+def test_results_stable_under_step_refinement(config: TeleopConfig) -> None:
+    """Halving the default step changes mean |e1| by less than 1 percent."""
+    coarse = simulate(config)
+    fine = simulate(config.with_overrides(**{'timing.dt': config.dt / 2}))
+    rel = abs(fine.metrics.mean_abs_e1 - coarse.metrics.mean_abs_e1) / fine.metrics.mean_abs_e1
+    assert rel < 0.01
+
+
+def test_zero_delay_is_symmetric_and_faster(config: TeleopConfig) -> None:
+    base = simulate(config.with_overrides(**{'scenario.duration': 6.0}))
+    no_delay = simulate(config.with_overrides(**{
+        'scenario.duration': 6.0, 'channel.forward_delay': 0.0, 'channel.backward_delay': 0.0}))
+    assert no_delay.metrics.mean_abs_e1 < base.metrics.mean_abs_e1

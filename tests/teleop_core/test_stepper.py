@@ -1,0 +1,58 @@
+"""The side stepper; the offline closed loop is exactly two steppers and two delay lines."""
+
+from __future__ import annotations
+
+import numpy as np
+from teleop_core.delay import DelayLine
+from teleop_core.sim import simulate
+from teleop_core.stepper import SideStepper
+
+from teleop_core.config import Side, TeleopConfig
+
+
+def test_advance_equals_repeated_steps(config: TeleopConfig) -> None:
+    a, b = SideStepper(config, Side.SLAVE), SideStepper(config, 'slave')
+    a.advance(37)
+    for _ in range(37):
+        b.step()
+    np.testing.assert_array_equal(a.state, b.state)
+    assert a.k == b.k == 37
+    assert a.t_ns == 37 * round(config.dt * 1e9)
+
+
+def test_history_before_zero_is_the_remote_initial_state_at_rest(config: TeleopConfig) -> None:
+    m = SideStepper(config, Side.MASTER)
+    np.testing.assert_array_equal(m.state[6:8], config.slave.q0)
+    np.testing.assert_array_equal(m.state[8:12], 0.0)
+
+
+def test_closed_loop_is_two_steppers_and_two_delay_lines(config: TeleopConfig) -> None:
+    """The compiled closed loop runs the same stepper and delay line, nothing else.
+
+    Two SideSteppers driven through Python DelayLines match simulate() sample by sample.
+    """
+    cfg = config.with_overrides(**{'scenario.duration': 0.6, 'channel.forward_delay': 0.05,
+                                   'channel.backward_delay': 0.08})
+    ref = simulate(cfg)
+    sides = {s: SideStepper(cfg, s) for s in Side}
+    lines = {Side.MASTER: DelayLine(round(cfg.forward_delay * 1e9), cfg.master.q0),
+             Side.SLAVE: DelayLine(round(cfg.backward_delay * 1e9), cfg.slave.q0)}
+    rows = {s: [] for s in Side}
+    for k in range(cfg.n_steps):
+        t_ns = sides[Side.MASTER].t_ns
+        publish = k % cfg.publish_every == 0
+        if publish:
+            for s, st in sides.items():
+                lines[s].push(t_ns, st.q, st.qd)       # line[s] carries s's samples
+        for s, st in sides.items():
+            for sample in lines[s.remote].pop_due(t_ns):
+                st.receive(sample.stamp, sample.q, sample.qd)
+        for s, st in sides.items():
+            before = st.q
+            st.step()
+            if publish:
+                rows[s].append(np.concatenate([before, st.torque]))
+    for s, log in ((Side.MASTER, ref.master), (Side.SLAVE, ref.slave)):
+        got = np.array(rows[s])
+        np.testing.assert_allclose(got[:, 0:2], log.q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got[:, 2:4], log.tau, rtol=0, atol=1e-9)
