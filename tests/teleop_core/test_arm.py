@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from teleop_core.arm import FoldedArm, TwoLinkArm
-from teleop_core.errors import SampleError
 
+from teleop_core.arm import FoldedArm, TwoLinkArm
 from teleop_core.config import TeleopConfig
+from teleop_core.errors import SampleError
 
 RNG = np.random.default_rng(7)
 GRID = [np.array([a, b]) for a in np.linspace(-np.pi, np.pi, 13)

@@ -7,8 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from teleop_core.errors import ConfigError
-from teleop_core.params import SCHEMA
 
 from teleop_core.config import (
     Side,
@@ -18,6 +16,8 @@ from teleop_core.config import (
     load_parameters,
     parse_override,
 )
+from teleop_core.errors import ConfigError
+from teleop_core.params import SCHEMA
 
 from ..conftest import DEFAULT_CONFIG
 

@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+
+from teleop_core.config import ControllerParams, TeleopConfig
 from teleop_core.controller import (
     O_E,
     O_R,
@@ -27,8 +29,6 @@ from teleop_core.controller import (
     side_control,
 )
 from teleop_core.rbf import RbfNetwork
-
-from teleop_core.config import ControllerParams, TeleopConfig
 
 RNG = np.random.default_rng(3)
 

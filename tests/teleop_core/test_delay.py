@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from teleop_core.delay import DelayLine
 from teleop_core.errors import SampleError
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from teleop_core.errors import SampleError
 from teleop_core.metrics import gain_metrics, settling_time
 

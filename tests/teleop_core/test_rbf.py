@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from teleop_core.errors import SampleError
-from teleop_core.rbf import RbfNetwork
 
 from teleop_core.config import RbfParams
+from teleop_core.errors import SampleError
+from teleop_core.rbf import RbfNetwork
 
 PARAMS = RbfParams(nodes=50, center_min=-2.0, center_max=2.0, width=2.0)
 

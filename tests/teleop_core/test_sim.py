@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from teleop_core.sim import simulate
 
 from teleop_core.config import TeleopConfig
+from teleop_core.sim import simulate
 
 
 def _max_abs_e1_after(result: object, t0: float) -> float:

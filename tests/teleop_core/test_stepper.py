@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+
+from teleop_core.config import Side, TeleopConfig
 from teleop_core.delay import DelayLine
 from teleop_core.sim import simulate
 from teleop_core.stepper import SideStepper
-
-from teleop_core.config import Side, TeleopConfig
 
 
 def test_advance_equals_repeated_steps(config: TeleopConfig) -> None:

@@ -8,6 +8,7 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
+
 from teleop_core.cli.sim import main
 
 from ...conftest import DEFAULT_CONFIG

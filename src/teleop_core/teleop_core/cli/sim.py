@@ -172,18 +172,22 @@ def study(argv: Sequence[str]) -> int:
         print(json.dumps({'measured': measured, 'paper': PAPER_GAIN_TABLE,
                           'config': _summary(results['baseline'].config), 'figure': figure}))
         return 0
-    print('Gain study (tab:gainsets), measured vs paper (tab:gainresults)')
-    print(f"{'case':<9} {'k':>5} {'a':>5} | {'mean|e1| rad':>14} | {'settling s':>13} | "
-          f"{'RMS tau_m1':>13} | {'peak tau_m1':>13}")
-    print(f"{'':<21} | {'ours   paper':>14} | {'ours  paper':>13} | {'ours  paper':>13} | "
-          f"{'ours  paper':>13}")
+    print('Gain study (tab:gainsets): measured ("ours") next to the paper (tab:gainresults)')
+    head = ('case', 'k', 'a', 'mean|e1| ours', 'paper', 'settling s ours', 'paper',
+            'RMS tau_m1 ours', 'paper', 'peak tau_m1 ours', 'paper')
+    rows = [head]
     for name, r in results.items():
         m, p = measured[name], PAPER_GAIN_TABLE[name]
         c = r.config.controller
-        print(f"{name:<9} {c.k:>5g} {c.a:>5g} | {m['mean_abs_e1']:.4f} {p['mean_abs_e1']:.3f} | "
-              f"{_fmt(m['settling_time'], '5.2f'):>5} {p['settling_time']:>5.1f} | "
-              f"{m['rms_tau_m1']:5.1f} {p['rms_tau_m1']:>5.0f} | "
-              f"{m['peak_tau_m1']:5.1f} {p['peak_tau_m1']:>5.0f}")
+        rows.append((name, f'{c.k:g}', f'{c.a:g}', f"{m['mean_abs_e1']:.4f}",
+                     f"{p['mean_abs_e1']:.3f}", _fmt(m['settling_time'], '.2f'),
+                     f"{p['settling_time']:.1f}", f"{m['rms_tau_m1']:.1f}",
+                     f"{p['rms_tau_m1']:.0f}", f"{m['peak_tau_m1']:.1f}",
+                     f"{p['peak_tau_m1']:.0f}"))
+    widths = [max(len(row[i]) for row in rows) for i in range(len(head))]
+    for row in rows:
+        print('  '.join(cell.rjust(w) if i else cell.ljust(w)
+                        for i, (cell, w) in enumerate(zip(row, widths, strict=True))))
     print('Comment:')
     for line in _comment(measured):
         print(line)
