@@ -1,0 +1,276 @@
+"""The delay certificate: the rule of issue 3, the sweep and the largest certified delay.
+
+Certification rule (stability.md, section 6): the configured delays (T_m, T_s) are certified when
+the sound LMI (:mod:`teleop_lmi.sound`) proves a decay rate of at least ``min_decay_rate`` for
+the nominal linear loop (:mod:`teleop_lmi.linear`) and the certificate passes the numpy
+re-verification. The exact decay rate (:mod:`teleop_lmi.spectrum`) is reported next to it and
+bounds it from above. The paper's condition (:mod:`teleop_lmi.paper`) certifies nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from scipy import optimize
+
+from teleop_core.config import TeleopConfig
+from teleop_lmi.errors import LmiInputError
+from teleop_lmi.linear import LinearLoop, linear_loop
+from teleop_lmi.paper import PaperResult, paper_condition
+from teleop_lmi.sound import DecayLmi, LmiResult
+from teleop_lmi.spectrum import rightmost_roots
+
+__all__ = [
+    'CONDITIONS',
+    'Certificate',
+    'MaxDelay',
+    'SweepRow',
+    'certify',
+    'exact_decay_rate',
+    'lmi_decay_rate',
+    'max_delay',
+    'sweep',
+]
+
+CONDITIONS = ('sound', 'paper')
+ALPHA_STEPS = 4
+"""Bisection steps on alpha between min_decay_rate (or 0) and the exact rate."""
+DELAY_TOL = 1e-3
+"""Resolution of the max-delay bisection, s (one-way delay)."""
+DELAY_CAP = 5.0
+"""Largest one-way delay the max-delay search looks at, s."""
+
+_LMI = DecayLmi(order=1)
+
+
+def _check_delays(tm: float, ts: float) -> None:
+    for name, val in (('forward delay', tm), ('backward delay', ts)):
+        if not (math.isfinite(val) and val >= 0.0):
+            msg = f'{name} must be finite and >= 0, got {val!r}'
+            raise LmiInputError(msg)
+
+
+def exact_decay_rate(loop: LinearLoop, tm: float, ts: float) -> tuple[float, complex]:
+    """(alpha_exact, rightmost root) of the two-delay loop (spectrum.rightmost_roots)."""
+    _check_delays(tm, ts)
+    spec = rightmost_roots(loop.a0, [(loop.a1, tm), (loop.a2, ts)])
+    return spec.decay_rate, complex(spec.roots[0])
+
+
+def lmi_decay_rate(loop: LinearLoop, round_trip: float, *, alpha_min: float,
+                   alpha_exact: float, steps: int = ALPHA_STEPS
+                   ) -> tuple[LmiResult, LmiResult | None]:
+    """(result at alpha_min, best verified result) of the sound LMI on the round-trip loop.
+
+    The best result comes from a bisection on alpha in [alpha_min, alpha_exact] (or [0, alpha_min]
+    when alpha_min is not proved); it is None when no alpha >= 0 is proved.
+    """
+    a, b = loop.round_trip()
+    first = _LMI.solve(a, b, round_trip, alpha_min)
+    if alpha_exact <= 0.0:
+        return first, None
+    if first.feasible:
+        lo, hi, best = alpha_min, alpha_exact, first
+    else:
+        zero = _LMI.solve(a, b, round_trip, 0.0) if alpha_min > 0 else first
+        if not zero.feasible:
+            return first, None
+        lo, hi, best = 0.0, min(alpha_min, alpha_exact), zero
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        res = _LMI.solve(a, b, round_trip, mid)
+        if res.feasible:
+            lo, best = mid, res
+        else:
+            hi = mid
+    return first, best
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The verdict on the configured delays (the launcher's contract)."""
+
+    certified: bool
+    condition: str
+    forward_delay: float
+    backward_delay: float
+    min_decay_rate: float
+    alpha_lmi: float | None
+    """Decay rate proved by the sound LMI and re-verified in numpy, 1/s (None: none proved)."""
+    alpha_exact: float | None
+    """Minus the spectral abscissa of the nominal linear loop, 1/s."""
+    solver_status: str
+    verified_max_eig: float | None
+    """For 'sound': the numpy bound of the certificate at alpha_lmi (negative = verified).
+    For 'paper': lambda_max of Theta at the solver's best point (positive = not < 0)."""
+    message: str
+    gains: str = ''
+    rightmost_root: complex | None = None
+    equilibrium: tuple[float, float, float, float] | None = None
+    paper: PaperResult | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready view (complex numbers as [re, im])."""
+        out = asdict(self)
+        root = out.pop('rightmost_root')
+        out['rightmost_root'] = None if root is None else [root.real, root.imag]
+        return out
+
+
+def certify(config: TeleopConfig, *, condition: str = 'sound') -> Certificate:
+    """Certify the configured delays under ``condition`` ('sound' or 'paper').
+
+    Never raises on infeasibility: an unproved or unverified condition gives
+    ``certified=False`` with the reason in ``message``.
+
+    :raises LmiInputError: unknown condition.
+    :raises EquilibriumError: the static equations of the loop have no solution.
+    """
+    if condition not in CONDITIONS:
+        msg = f"condition must be one of {', '.join(CONDITIONS)}, got {condition!r}"
+        raise LmiInputError(msg)
+    tm, ts = config.forward_delay, config.backward_delay
+    alpha_min = config.min_decay_rate
+    loop = linear_loop(config)
+    alpha_exact, root = exact_decay_rate(loop, tm, ts)
+    eq = tuple(float(x) for x in np.concatenate([loop.master.q_star, loop.slave.q_star]))
+    common: dict[str, Any] = {
+        'condition': condition, 'forward_delay': tm, 'backward_delay': ts,
+        'min_decay_rate': alpha_min, 'alpha_exact': alpha_exact, 'gains': config.gains,
+        'rightmost_root': root, 'equilibrium': eq,
+    }
+    if condition == 'paper':
+        res = paper_condition(config)
+        verdict = 'CERTIFIED' if res.feasible else 'NOT CERTIFIED'
+        margin = 'n/a' if res.margin is None else f'{res.margin:.3g}'
+        wit = 'n/a' if res.witness_value is None else f'{res.witness_value:.3g}'
+        message = (f'{verdict}: paper condition eq:lmi is {res.status} (best -lambda_max(Theta) '
+                   f'= {margin}; witness x = [0; Lambda e; 0; e] gives x^T Theta_m x / |x|^2 = '
+                   f'{wit} > 0 for any decision variables); it proves no decay rate')
+        return Certificate(certified=res.feasible, alpha_lmi=None, solver_status=res.status,
+                           verified_max_eig=res.max_eig, message=message, paper=res, **common)
+    first, best = lmi_decay_rate(loop, tm + ts, alpha_min=alpha_min, alpha_exact=alpha_exact)
+    certified = first.feasible and best is not None and best.alpha >= alpha_min
+    shown = best if best is not None else first
+    alpha_lmi = None if best is None else best.alpha
+    if certified:
+        message = (f'CERTIFIED: decay rate >= {alpha_lmi:.4g} 1/s proved for T_m = {tm:g} s, '
+                   f'T_s = {ts:g} s (required {alpha_min:g}; exact {alpha_exact:.4g})')
+    elif alpha_exact < alpha_min:
+        message = (f'NOT CERTIFIED: the exact decay rate {alpha_exact:.4g} 1/s at T_m = {tm:g} s, '
+                   f'T_s = {ts:g} s is below the required {alpha_min:g} 1/s; no LMI can prove it')
+    else:
+        proved = 'none' if alpha_lmi is None else f'{alpha_lmi:.4g}'
+        message = (f'NOT CERTIFIED: the LMI proves {proved} 1/s < required {alpha_min:g} 1/s at '
+                   f'T_m = {tm:g} s, T_s = {ts:g} s (exact {alpha_exact:.4g}; solver '
+                   f'{first.status})')
+    return Certificate(certified=certified, alpha_lmi=alpha_lmi, solver_status=first.status,
+                       verified_max_eig=shown.verified_max_eig, message=message, **common)
+
+
+@dataclass(frozen=True)
+class SweepRow:
+    """One delay of the sweep (T_m = T_s = delay)."""
+
+    delay: float
+    paper_feasible: bool
+    paper_status: str
+    paper_margin: float | None
+    alpha_lmi: float | None
+    alpha_exact: float
+
+
+def sweep(config: TeleopConfig, delays: Sequence[float]) -> list[SweepRow]:
+    """Paper verdict, LMI alpha and exact alpha for T_m = T_s = each delay.
+
+    :raises LmiInputError: a negative or non-finite delay.
+    """
+    loop = linear_loop(config)
+    rows = []
+    for d in delays:
+        _check_delays(d, d)
+        ex, _ = exact_decay_rate(loop, d, d)
+        _, best = lmi_decay_rate(loop, 2 * d, alpha_min=config.min_decay_rate, alpha_exact=ex)
+        pap = paper_condition(config, forward_delay=d, backward_delay=d)
+        rows.append(SweepRow(d, pap.feasible, pap.status, pap.margin,
+                             None if best is None else best.alpha, ex))
+    return rows
+
+
+@dataclass(frozen=True)
+class MaxDelay:
+    """Largest symmetric delay T_m = T_s = T with decay rate >= min_decay_rate."""
+
+    min_decay_rate: float
+    lmi: float
+    """From the sound LMI (0.0 if not even T = 0 is proved), s (one-way)."""
+    exact: float
+    """From the exact spectrum, s (one-way); DELAY_CAP if no crossing below it."""
+    exact_capped: bool
+
+    @property
+    def ratio(self) -> float:
+        """lmi / exact: the LMI's conservatism (1 = exact)."""
+        return self.lmi / self.exact if self.exact > 0 else float('nan')
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready view."""
+        out = asdict(self)
+        out['ratio'] = self.ratio
+        out['lmi_round_trip'] = 2 * self.lmi
+        out['exact_round_trip'] = 2 * self.exact
+        return out
+
+
+def _bisect(ok: Callable[[float], bool], lo: float, hi: float, tol: float) -> float:
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def max_delay(config: TeleopConfig, *, tol: float = DELAY_TOL) -> MaxDelay:
+    """Bisect the largest T (T_m = T_s = T) with decay >= min_decay_rate, LMI and exact.
+
+    The exact boundary is bracketed by doubling from 0.05 s, then located by Brent's method to
+    tol / 8; the LMI boundary is bisected to ``tol`` below it, starting from 0.75 of the exact
+    one (the LMI never proves more than the exact rate). Assumes the
+    decay rate falls with the delay, as it does on the sweep (stability.md, section 7).
+    """
+    alpha_min = config.min_decay_rate
+    loop = linear_loop(config)
+    a, b = loop.round_trip()
+
+    def exact_gap(t: float) -> float:
+        return exact_decay_rate(loop, t, t)[0] - alpha_min
+
+    if exact_gap(0.0) < 0.0:
+        return MaxDelay(alpha_min, 0.0, 0.0, exact_capped=False)
+    lo, hi = 0.0, 0.05
+    while hi < DELAY_CAP and exact_gap(hi) >= 0.0:
+        lo, hi = hi, min(2 * hi, DELAY_CAP)
+    capped = hi >= DELAY_CAP and exact_gap(hi) >= 0.0
+    exact = hi if capped else float(optimize.brentq(exact_gap, lo, hi, xtol=tol / 8))
+    if not capped and exact_gap(exact) < 0.0:
+        exact -= tol / 8  # stay on the side where the rate holds
+
+    def lmi_ok(t: float) -> bool:
+        return _LMI.solve(a, b, 2 * t, alpha_min).feasible
+
+    upper = exact + tol
+    guess = 0.75 * exact
+    if lmi_ok(guess):
+        lmi = upper if lmi_ok(upper) else _bisect(lmi_ok, guess, upper, tol)
+    elif lmi_ok(0.0):
+        lmi = _bisect(lmi_ok, 0.0, guess, tol)
+    else:
+        lmi = 0.0
+    return MaxDelay(alpha_min, lmi, exact, capped)
