@@ -20,6 +20,8 @@ setup(
     description='Offline delay certificate for the teleoperation loop.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'teleop-lmi = teleop_lmi.cli:main',
+        ],
     },
 )

@@ -1,0 +1,165 @@
+"""``teleop-lmi``: certify the configured delays before launch (issue 3).
+
+Subcommands (all take ``--config``, ``--gains NAME``, ``--set name=value`` and ``--json``):
+
+* ``certify [--condition sound|paper]``: exit 0 certified, 1 not certified, 2 bad input;
+* ``sweep --delays 0.05,0.1,...``: per delay (T_m = T_s), the paper condition's verdict, the LMI
+  alpha and the exact alpha, next to tab:LMI_feasibility where the delay is one of its rows;
+* ``max-delay``: the largest T_m = T_s with decay rate >= lmi.min_decay_rate, LMI and exact;
+* ``simcheck``: the decay of a small perturbation in the nonlinear simulator against the exact
+  rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from teleop_core.config import TeleopConfig, load_config, parse_override
+from teleop_core.errors import ConfigError
+from teleop_lmi.certify import certify, max_delay, sweep
+from teleop_lmi.errors import EquilibriumError
+from teleop_lmi.paper import PAPER_TABLE
+
+__all__ = ['main']
+
+EXIT_OK, EXIT_NOT_CERTIFIED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument('--config', default='config/teleop.yaml',
+                        help='ROS 2 parameter file (default: %(default)s)')
+    common.add_argument('--gains', default=None, help='gain preset: low | baseline | high')
+    common.add_argument('--set', dest='overrides', action='append', default=[],
+                        metavar='NAME=VALUE', help='override a parameter (repeatable)')
+    common.add_argument('--json', action='store_true', help='print JSON instead of text')
+    parser = argparse.ArgumentParser(prog='teleop-lmi', description=__doc__.split('\n')[0])
+    sub = parser.add_subparsers(dest='command', required=True)
+    cert = sub.add_parser('certify', parents=[common], help='certify the configured delays')
+    cert.add_argument('--condition', choices=('sound', 'paper'), default='sound')
+    sw = sub.add_parser('sweep', parents=[common], help='paper / LMI / exact per delay')
+    sw.add_argument('--delays', default=','.join(f'{row[0]:g}' for row in PAPER_TABLE),
+                    help='comma-separated one-way delays T_m = T_s, s (default: the rows of '
+                         'tab:LMI_feasibility)')
+    sub.add_parser('max-delay', parents=[common], help='largest certified delay')
+    sub.add_parser('simcheck', parents=[common], help='simulator decay versus exact rate')
+    return parser
+
+
+def _load(args: argparse.Namespace) -> TeleopConfig:
+    overrides = dict(parse_override(text) for text in args.overrides)
+    return load_config(args.config, gains=args.gains, overrides=overrides)
+
+
+def _delays(text: str) -> list[float]:
+    try:
+        values = [float(x) for x in text.split(',') if x.strip()]
+    except ValueError as exc:
+        msg = f'--delays must be comma-separated numbers, got {text!r}'
+        raise ConfigError(msg) from exc
+    if not values:
+        msg = '--delays needs at least one delay'
+        raise ConfigError(msg)
+    return values
+
+
+def _fmt(x: float | None, spec: str = '.4g') -> str:
+    return 'n/a' if x is None else format(x, spec)
+
+
+def _emit(payload: dict[str, Any], text: str, as_json: bool) -> None:
+    sys.stdout.write((json.dumps(payload, indent=2) if as_json else text) + '\n')
+
+
+def _cmd_certify(cfg: TeleopConfig, args: argparse.Namespace) -> int:
+    cert = certify(cfg, condition=args.condition)
+    payload = cert.to_dict()
+    payload.pop('paper', None)
+    if cert.paper is not None:
+        payload['paper'] = {k: v for k, v in vars(cert.paper).items()}
+    lines = [
+        f'condition        {cert.condition}',
+        f'gains            {cert.gains}',
+        f'delays           T_m = {cert.forward_delay:g} s, T_s = {cert.backward_delay:g} s',
+        f'required alpha   {cert.min_decay_rate:g} 1/s',
+        f'certified alpha  {_fmt(cert.alpha_lmi)} 1/s',
+        f'exact alpha      {_fmt(cert.alpha_exact)} 1/s',
+        f'solver status    {cert.solver_status}',
+        f'verified max eig {_fmt(cert.verified_max_eig, ".3e")}',
+        cert.message,
+    ]
+    _emit(payload, '\n'.join(lines), args.json)
+    return EXIT_OK if cert.certified else EXIT_NOT_CERTIFIED
+
+
+def _cmd_sweep(cfg: TeleopConfig, args: argparse.Namespace) -> int:
+    rows = sweep(cfg, _delays(args.delays))
+    table = {row[0]: row for row in PAPER_TABLE}
+    out = []
+    lines = [f'gains {cfg.gains}, T_m = T_s = T; paper margin = max min(-lambda_max(Theta_m), '
+             '-lambda_max(Theta_s))',
+             f"{'T (s)':>7} {'paper status':>22} {'paper margin':>13} {'paper printed':>24} "
+             f"{'alpha LMI':>10} {'alpha exact':>11}"]
+    for row in rows:
+        printed = table.get(round(row.delay, 6))
+        shown = 'n/a' if printed is None else f'{printed[1]:g} ({printed[2]})'
+        lines.append(f'{row.delay:7.3f} {row.paper_status:>22} {_fmt(row.paper_margin, ".3e"):>13} '
+                     f'{shown:>24} {_fmt(row.alpha_lmi):>10} {row.alpha_exact:11.4g}')
+        item = dict(vars(row))
+        item['paper_printed'] = None if printed is None else {'margin': printed[1],
+                                                              'status': printed[2]}
+        out.append(item)
+    _emit({'gains': cfg.gains, 'rows': out}, '\n'.join(lines), args.json)
+    return EXIT_OK
+
+
+def _cmd_max_delay(cfg: TeleopConfig, args: argparse.Namespace) -> int:
+    res = max_delay(cfg)
+    cap = ' (no crossing below the search cap)' if res.exact_capped else ''
+    lines = [f'gains {cfg.gains}: largest T_m = T_s with decay rate >= {res.min_decay_rate:g} 1/s',
+             f'  LMI    {res.lmi * 1e3:8.1f} ms one-way ({2 * res.lmi * 1e3:.1f} ms round trip)',
+             f'  exact  {res.exact * 1e3:8.1f} ms one-way ({2 * res.exact * 1e3:.1f} ms round '
+             f'trip){cap}',
+             f'  ratio  {res.ratio:.3f} (LMI / exact)']
+    _emit({'gains': cfg.gains, **res.to_dict()}, '\n'.join(lines), args.json)
+    return EXIT_OK
+
+
+def _cmd_simcheck(cfg: TeleopConfig, args: argparse.Namespace) -> int:
+    from teleop_lmi.simcheck import simulated_decay  # noqa: PLC0415 (loads the simulator)
+
+    res = simulated_decay(cfg)
+    lines = [f'gains {cfg.gains}: perturbation {res.perturbation:g} rad on q_m1 at the '
+             'equilibrium, operator force off',
+             f'  simulator decay  {res.alpha_sim:.4g} 1/s (fit on [{res.fit_start:g}, '
+             f'{res.fit_end:g}] s)',
+             f'  linear loop      {res.alpha_linear:.4g} 1/s (same perturbation, same fit)',
+             f'  exact alpha      {res.alpha_exact:.4g} 1/s (asymptotic rate)',
+             f'  sim vs linear    {res.relative_error:+.3f}',
+             f'  saturated        {res.saturated}',
+             f'  equilibrium gap  {res.equilibrium_gap:.2e} rad (sim end vs solved)']
+    _emit({'gains': cfg.gains, **res.to_dict()}, '\n'.join(lines), args.json)
+    return EXIT_OK
+
+
+_COMMANDS = {'certify': _cmd_certify, 'sweep': _cmd_sweep, 'max-delay': _cmd_max_delay,
+             'simcheck': _cmd_simcheck}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``teleop-lmi``; returns the exit code."""
+    args = _parser().parse_args(argv)
+    try:
+        cfg = _load(args)
+        return _COMMANDS[args.command](cfg, args)
+    except (ConfigError, EquilibriumError) as exc:
+        sys.stderr.write(f'teleop-lmi: error: {exc}\n')
+        return EXIT_BAD_INPUT
+
+
+if __name__ == '__main__':
+    sys.exit(main())
