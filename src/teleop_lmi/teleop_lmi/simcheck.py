@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
+from scipy import linalg
 
 from teleop_core.config import TeleopConfig
 from teleop_core.sim import simulate
@@ -96,27 +97,28 @@ def linear_response(loop: LinearLoop, x0: np.ndarray, tm: float, ts: float, dura
                     h: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
     """Response of x' = A0 x + A1 x(t - T_m) + A2 x(t - T_s) with history x0 at rest.
 
-    Classical RK4 by the method of steps; the delays are rounded to whole steps and the delayed
-    state at half steps is the mean of its neighbours. Returns (t, x).
+    Method of steps with the delays rounded to whole steps: over each step the delayed input is
+    linear between its grid values and the step is integrated exactly (matrix exponential of the
+    augmented system, Van Loan), so the stiff local modes cost nothing. Returns (t, x).
     """
-    n_m, n_s = round(tm / h), round(ts / h)
+    n = x0.size
+    n_m, n_s = max(1, round(tm / h)), max(1, round(ts / h))
     lag = max(n_m, n_s)
     steps = round(duration / h)
-    x = np.empty((steps + 1 + lag, x0.size))
+    aug = np.zeros((3 * n, 3 * n))
+    aug[:n, :n] = loop.a0
+    aug[:n, n:2 * n] = np.eye(n)
+    aug[n:2 * n, 2 * n:] = np.eye(n)
+    ex = linalg.expm(aug * h)
+    phi, g0, g1 = ex[:n, :n], ex[:n, n:2 * n], ex[:n, 2 * n:] / h
+    x = np.empty((steps + 1 + lag, n))
     x[:lag + 1] = x0
-    a0, a1, a2 = loop.a0, loop.a1, loop.a2
+    a1, a2 = loop.a1, loop.a2
     for k in range(steps):
         i = k + lag
-        dm0, dm1 = x[i - n_m], x[i - n_m + 1]
-        ds0, ds1 = x[i - n_s], x[i - n_s + 1]
-        u0 = a1 @ dm0 + a2 @ ds0
-        u1 = a1 @ dm1 + a2 @ ds1
-        um = 0.5 * (u0 + u1)
-        k1 = a0 @ x[i] + u0
-        k2 = a0 @ (x[i] + 0.5 * h * k1) + um
-        k3 = a0 @ (x[i] + 0.5 * h * k2) + um
-        k4 = a0 @ (x[i] + h * k3) + u1
-        x[i + 1] = x[i] + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        u0 = a1 @ x[i - n_m] + a2 @ x[i - n_s]
+        u1 = a1 @ x[i - n_m + 1] + a2 @ x[i - n_s + 1]
+        x[i + 1] = phi @ x[i] + g0 @ u0 + g1 @ (u1 - u0)
     return np.arange(steps + 1) * h, x[lag:]
 
 
