@@ -124,7 +124,7 @@ def _solve(prob: cp.Problem) -> str:
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings('ignore', message='Solution may be inaccurate')
-            prob.solve(solver='CLARABEL')
+            prob.solve(solver='CLARABEL', warm_start=False)
     except cp.SolverError:
         return 'solver_error'
     return str(prob.status)

@@ -51,9 +51,9 @@ the numpy eigenvalues of the rebuilt matrices strictly on the right side of zero
 
 SOLVER = 'CLARABEL'
 SOLVER_LADDER: tuple[dict[str, float], ...] = (
-    {'static_regularization_constant': 1e-7},
-    {},
-    {'static_regularization_constant': 1e-6},
+    {'static_regularization_constant': 1e-7, 'max_threads': 1},
+    {'max_threads': 1},
+    {'static_regularization_constant': 1e-6, 'max_threads': 1},
 )
 """Clarabel settings tried in turn while the status is neither optimal nor infeasible. The default
 static regularization (1e-8) sometimes fails on the first KKT factorization of eq. BL."""
@@ -270,7 +270,7 @@ def _run(prob: cp.Problem, t: cp.Variable) -> tuple[str, float | None]:
         try:
             with warnings.catch_warnings():
                 warnings.filterwarnings('ignore', message='Solution may be inaccurate')
-                prob.solve(solver=SOLVER, **options)
+                prob.solve(solver=SOLVER, warm_start=False, **options)
         except cp.SolverError:
             status = 'solver_error'
             continue

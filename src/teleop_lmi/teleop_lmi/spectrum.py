@@ -150,7 +150,7 @@ def newton_root(a0: np.ndarray, delayed: Sequence[tuple[np.ndarray, float]], s0:
 def _relative_smin(a0: np.ndarray, delayed: Sequence[tuple[np.ndarray, float]], s: complex
                    ) -> float:
     sv = np.linalg.svd(_char(a0, delayed, s)[0], compute_uv=False)
-    return float(sv[-1] / sv[0])
+    return float(sv[-1] / sv[0]) if sv[0] > 0.0 else 0.0
 
 
 def rightmost_roots(a0: np.ndarray, delayed: Sequence[tuple[np.ndarray, float]], *,
