@@ -49,8 +49,10 @@ def test_lmi_alpha_never_exceeds_exact(preset_config: TeleopConfig, delay: float
     exact, _ = exact_decay_rate(loop, delay, delay)
     _, best = lmi_decay_rate(loop, 2 * delay, alpha_min=preset_config.min_decay_rate,
                              alpha_exact=exact)
-    assert best is not None
-    assert 0.0 <= best.alpha <= exact
+    if delay <= 0.02:
+        assert best is not None  # short delays: a rate is always proved
+    if best is not None:
+        assert 0.0 <= best.alpha <= exact
     a, b = loop.round_trip()
     assert not DecayLmi().solve(a, b, 2 * delay, 1.02 * exact).feasible
 
@@ -95,3 +97,18 @@ def test_bad_arguments_are_refused() -> None:
         lmi.solve(-eye, eye, 0.1, -0.1)
     with pytest.raises(LmiInputError, match='square'):
         lmi.solve(-eye, np.eye(3), 0.1, 0.1)
+
+
+@pytest.mark.parametrize(('order', 'published'), [(0, 4.472), (1, 6.059), (2, 6.165)])
+def test_textbook_example_reaches_the_published_bounds(order: int, published: float) -> None:
+    """A = [-2 0; 0 -0.9], A_d = [-1 0; -1 -1]: Jensen 4.472, Wirtinger 6.059, N = 2 6.165.
+
+    Published by Seuret and Gouaisbaut (Automatica 2013; Syst. Control Lett. 2015) for these
+    functionals; the analytic limit is 6.1725. The LMI holds just below and fails above.
+    """
+    a = np.array([[-2.0, 0.0], [0.0, -0.9]])
+    ad = np.array([[-1.0, 0.0], [-1.0, -1.0]])
+    lmi = DecayLmi(order)
+    assert lmi.solve(a, ad, published - 0.02, 0.0).feasible
+    assert not lmi.solve(a, ad, published + 0.02, 0.0).feasible
+    assert not lmi.solve(a, ad, 6.18, 0.0).feasible

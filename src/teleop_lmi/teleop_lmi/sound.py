@@ -46,8 +46,10 @@ __all__ = [
 
 EPS = 1e-7
 """Margin of the strict inequalities. The LMI is solved as ``Phi << -t I``, ``P_pos >> t I``
-with tr P + tr S + tr R = 1 and t maximized; a certificate needs t > EPS, status optimal, and
-the numpy eigenvalues of the rebuilt matrices strictly on the right side of zero."""
+with tr P_pos + tr S + tr R = 1 and t maximized (P_pos, S, R are positive semidefinite at any
+feasible point, so this bounds the problem; tr P alone does not); a certificate needs t > EPS,
+status optimal, and the numpy eigenvalues of the rebuilt matrices strictly on the right side
+of zero."""
 
 SOLVER = 'CLARABEL'
 SOLVER_LADDER: tuple[dict[str, float], ...] = (
@@ -318,7 +320,7 @@ def _delay_problem(n: int, r: int, order: int) -> Compiled:
         pos = p + cp.bmat(blocks)
     pos = 0.5 * (pos + pos.T)
     cons = [big << -t * np.eye(big.shape[0]), pos >> t * np.eye(n + r * order), s >> 0,
-            cp.trace(p) + cp.trace(s) + cp.trace(rm) == 1.0]
+            cp.trace(pos) + cp.trace(s) + cp.trace(rm) == 1.0]
     prob = cp.Problem(cp.Maximize(t), cons)
     return prob, {'fx': fx, 'hcfx': hcfx, 'invh': invh, 'h': h}, {'p': p, 's': s, 'r': rm, 't': t}
 
