@@ -14,17 +14,17 @@ PRESETS = ('low', 'baseline', 'high')
 
 @pytest.fixture(scope='session')
 def config_path() -> Path:
-    """The workspace's default configuration file."""
+    """Return the workspace's default configuration file."""
     return CONFIG
 
 
 @pytest.fixture(scope='session', params=PRESETS)
 def preset_config(request: pytest.FixtureRequest) -> TeleopConfig:
-    """The default configuration under each gain preset."""
+    """Return the default configuration under each gain preset."""
     return load_config(CONFIG, gains=request.param)
 
 
 @pytest.fixture(scope='session')
 def baseline() -> TeleopConfig:
-    """The default configuration (baseline gains)."""
+    """Return the default configuration (baseline gains)."""
     return load_config(CONFIG)

@@ -7,14 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from teleop_core.config import TeleopConfig, load_config
 from teleop_core.errors import ConfigError
-from teleop_lmi import Certificate, certify, max_delay, sweep
 from teleop_lmi.cli import main
 from teleop_lmi.errors import LmiInputError
 from teleop_lmi.linear import linear_loop
 from teleop_lmi.sound import DecayLmi
+
+from teleop_core.config import TeleopConfig, load_config
+from teleop_lmi import Certificate, certify, max_delay, sweep
 
 
 def _at(config: TeleopConfig, delay: float) -> TeleopConfig:
@@ -28,9 +28,11 @@ def test_certificate_contract(baseline: TeleopConfig) -> None:
     assert isinstance(cert, Certificate)
     assert cert.condition == 'sound'
     assert cert.certified
-    assert cert.alpha_lmi is not None and cert.alpha_exact is not None
+    assert cert.alpha_lmi is not None
+    assert cert.alpha_exact is not None
     assert baseline.min_decay_rate <= cert.alpha_lmi <= cert.alpha_exact
-    assert cert.verified_max_eig is not None and cert.verified_max_eig < 0.0
+    assert cert.verified_max_eig is not None
+    assert cert.verified_max_eig < 0.0
     assert cert.solver_status == 'optimal'
     assert cert.message.startswith('CERTIFIED')
     json.dumps(cert.to_dict())
@@ -42,7 +44,9 @@ def test_certified_rate_is_reverified(baseline: TeleopConfig) -> None:
     assert cert.alpha_lmi is not None
     a, b = linear_loop(baseline).round_trip()
     res = DecayLmi().solve(a, b, baseline.forward_delay + baseline.backward_delay, cert.alpha_lmi)
-    assert res.feasible and res.verified_max_eig is not None and res.verified_max_eig < 0.0
+    assert res.feasible
+    assert res.verified_max_eig is not None
+    assert res.verified_max_eig < 0.0
 
 
 def test_paper_condition_certifies_nothing(baseline: TeleopConfig) -> None:
@@ -50,7 +54,8 @@ def test_paper_condition_certifies_nothing(baseline: TeleopConfig) -> None:
     cert = certify(baseline, condition='paper')
     assert not cert.certified
     assert cert.alpha_lmi is None
-    assert cert.verified_max_eig is not None and cert.verified_max_eig > 0.0
+    assert cert.verified_max_eig is not None
+    assert cert.verified_max_eig > 0.0
     assert 'witness' in cert.message
 
 
@@ -70,18 +75,21 @@ def test_both_sides_of_the_max_delay_boundary(baseline: TeleopConfig) -> None:
     assert inside.certified
     outside = certify(_at(baseline, res.exact + 2e-3))
     assert not outside.certified
-    assert outside.alpha_exact is not None and outside.alpha_exact < baseline.min_decay_rate
+    assert outside.alpha_exact is not None
+    assert outside.alpha_exact < baseline.min_decay_rate
     assert outside.alpha_lmi is None or outside.alpha_lmi < baseline.min_decay_rate
     # The exact boundary really is where the exact rate crosses min_decay_rate.
     below = certify(_at(baseline, max(res.exact - 2e-3, 0.0)))
-    assert below.alpha_exact is not None and below.alpha_exact >= baseline.min_decay_rate
+    assert below.alpha_exact is not None
+    assert below.alpha_exact >= baseline.min_decay_rate
 
 
 def test_high_gains_are_not_certified_at_the_configured_delay(config_path: Path) -> None:
     """The high preset decays slower than 0.1 1/s at T = 0.1 s: exact rate below, no certificate."""
     cert = certify(load_config(config_path, gains='high'))
     assert not cert.certified
-    assert cert.alpha_exact is not None and cert.alpha_exact < cert.min_decay_rate
+    assert cert.alpha_exact is not None
+    assert cert.alpha_exact < cert.min_decay_rate
 
 
 def test_sweep_rows(baseline: TeleopConfig) -> None:
@@ -90,12 +98,13 @@ def test_sweep_rows(baseline: TeleopConfig) -> None:
     assert [r.delay for r in rows] == [0.05, 0.15]
     for row in rows:
         assert not row.paper_feasible
-        assert row.alpha_lmi is not None and row.alpha_lmi <= row.alpha_exact
+        assert row.alpha_lmi is not None
+        assert row.alpha_lmi <= row.alpha_exact
     assert rows[1].alpha_exact < rows[0].alpha_exact
 
 
 def test_cli_exit_codes(config_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """certify exits 0 when certified, 1 when not, 2 on bad input."""
+    """Certify exits 0 when certified, 1 when not, 2 on bad input."""
     assert main(['certify', '--config', str(config_path)]) == 0
     assert main(['certify', '--config', str(config_path), '--gains', 'high']) == 1
     assert main(['certify', '--config', str(config_path), '--condition', 'paper']) == 1

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from teleop_core.arm import FoldedArm
-from teleop_core.config import TeleopConfig
 from teleop_core.sim import simulate
 from teleop_lmi.linear import finite_difference_matrices, linear_loop, solve_equilibrium
 from teleop_lmi.simcheck import equilibrium_config
 from teleop_lmi.spectrum import rightmost_roots
+
+from teleop_core.config import TeleopConfig
 
 
 def test_equilibrium_solves_the_static_equations(preset_config: TeleopConfig) -> None:
@@ -36,7 +36,7 @@ def test_matrices_match_finite_differences(preset_config: TeleopConfig) -> None:
     """A0, A1, A2 agree with central differences of arm.acceleration to 1e-6 relative."""
     loop = linear_loop(preset_config)
     for analytic, numeric in zip((loop.a0, loop.a1, loop.a2),
-                                 finite_difference_matrices(preset_config, loop)):
+                                 finite_difference_matrices(preset_config, loop), strict=True):
         scale = np.max(np.abs(analytic))
         assert np.max(np.abs(analytic - numeric)) <= 1e-6 * scale
 
@@ -44,8 +44,10 @@ def test_matrices_match_finite_differences(preset_config: TeleopConfig) -> None:
 def test_coupling_structure(baseline: TeleopConfig) -> None:
     """A1 only feeds the master's state into the slave rows, A2 the slave's into the master."""
     loop = linear_loop(baseline)
-    assert not np.any(loop.a1[:4, :]) and not np.any(loop.a1[:, 4:])
-    assert not np.any(loop.a2[4:, :]) and not np.any(loop.a2[:, :4])
+    assert not np.any(loop.a1[:4, :])
+    assert not np.any(loop.a1[:, 4:])
+    assert not np.any(loop.a2[4:, :])
+    assert not np.any(loop.a2[:, :4])
 
 
 @pytest.mark.parametrize(('tm', 'ts'), [(0.0, 0.2), (0.05, 0.15), (0.17, 0.03)])

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.polynomial import legendre
-
-from teleop_core.config import TeleopConfig
 from teleop_lmi.certify import exact_decay_rate, lmi_decay_rate
 from teleop_lmi.errors import LmiInputError
 from teleop_lmi.linear import linear_loop
 from teleop_lmi.sound import DecayLmi, gamma_rows, lmi_blocks, realize
 from teleop_lmi.spectrum import rightmost_roots
+
+from teleop_core.config import TeleopConfig
 
 
 def _ell(k: int, theta: np.ndarray, h: float) -> np.ndarray:
@@ -34,7 +34,7 @@ def test_gamma_rows_reproduce_the_legendre_moments(order: int) -> None:
 
 
 def test_scalar_system_rate_below_exact() -> None:
-    """x' = -x + 0.5 x(t - 1): the LMI proves a rate, and none above the exact one."""
+    """X' = -x + 0.5 x(t - 1): the LMI proves a rate, and none above the exact one."""
     a, b = np.array([[-1.0]]), np.array([[0.5]])
     exact = rightmost_roots(a, [(b, 1.0)]).decay_rate
     lmi = DecayLmi()
@@ -63,17 +63,21 @@ def test_certificate_reverified_in_numpy(baseline: TeleopConfig) -> None:
     a, b = loop.round_trip()
     lmi = DecayLmi()
     res = lmi.solve(a, b, 0.2, 0.1)
-    assert res.feasible and res.status == 'optimal'
-    assert res.verified_max_eig is not None and res.verified_max_eig < 0.0
+    assert res.feasible
+    assert res.status == 'optimal'
+    assert res.verified_max_eig is not None
+    assert res.verified_max_eig < 0.0
     from teleop_lmi.sound import _delay_problem  # noqa: PLC0415
 
     real = realize(0.2 * a, 0.2 * b)
     _, _, var = _delay_problem(8, real.c.shape[0], lmi.order)
     p, s, r = (np.asarray(var[k].value) for k in ('p', 's', 'r'))
-    big, pos = lmi_blocks(real.a, real.e, real.c, 1.0, 0.2 * 0.1, lmi.order, p, s, r)
+    big, pos = lmi_blocks(real.a, real.e, real.c, 1.0, 0.2 * 0.1, order=lmi.order, p=p, s=s,
+                          r_mat=r)
     assert np.linalg.eigvalsh(big)[-1] < 0.0
     assert np.linalg.eigvalsh(pos)[0] > 0.0
-    big_bad, _ = lmi_blocks(real.a, real.e, real.c, 1.0, 0.02, lmi.order, np.zeros_like(p), s, r)
+    big_bad, _ = lmi_blocks(real.a, real.e, real.c, 1.0, 0.02, order=lmi.order,
+                            p=np.zeros_like(p), s=s, r_mat=r)
     assert np.linalg.eigvalsh(big_bad)[-1] > 0.0
 
 

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 from scipy.special import lambertw
-
-from teleop_core.config import TeleopConfig
 from teleop_lmi.errors import LmiInputError
 from teleop_lmi.linear import linear_loop
 from teleop_lmi.spectrum import chebyshev, loop_gain, newton_root, rightmost_roots
+
+from teleop_core.config import TeleopConfig
 
 
 def _scalar(a: float, t: float) -> float:
@@ -21,7 +22,7 @@ def _scalar(a: float, t: float) -> float:
 
 @pytest.mark.parametrize('a', [0.5, 2.0, 10.0])
 def test_scalar_crossing_at_pi_over_2a(a: float) -> None:
-    """x' = -a x(t - T) is stable below T = pi / (2a) and unstable above it."""
+    """X' = -a x(t - T) is stable below T = pi / (2a) and unstable above it."""
     t_c = math.pi / (2 * a)
     assert _scalar(a, 0.98 * t_c) < 0.0
     assert _scalar(a, 1.02 * t_c) > 0.0
@@ -82,4 +83,4 @@ def test_decay_rate_falls_with_the_delay(baseline: TeleopConfig) -> None:
     rates = [rightmost_roots(loop.a0, [(loop.a1, t), (loop.a2, t)]).decay_rate
              for t in (0.0, 0.02, 0.05, 0.1, 0.2, 0.4)]
     assert all(r > 0 for r in rates)
-    assert all(b < a for a, b in zip(rates, rates[1:]))
+    assert all(b < a for a, b in itertools.pairwise(rates))

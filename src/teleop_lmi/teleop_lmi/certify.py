@@ -15,7 +15,6 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-
 from scipy import optimize
 
 from teleop_core.config import TeleopConfig
@@ -65,7 +64,9 @@ def exact_decay_rate(loop: LinearLoop, tm: float, ts: float) -> tuple[float, com
 def lmi_decay_rate(loop: LinearLoop, round_trip: float, *, alpha_min: float,
                    alpha_exact: float, steps: int = ALPHA_STEPS
                    ) -> tuple[LmiResult, LmiResult | None]:
-    """(result at alpha_min, best verified result) of the sound LMI on the round-trip loop.
+    """Solve the sound LMI at alpha_min, then bisect for the best verified rate.
+
+    Returns (result at alpha_min, best verified result) on the round-trip loop.
 
     The best result comes from a bisection on alpha in [alpha_min, alpha_exact] (or [0, alpha_min]
     when alpha_min is not proved); it is None when no alpha >= 0 is proved.
@@ -215,7 +216,7 @@ class MaxDelay:
 
     @property
     def ratio(self) -> float:
-        """lmi / exact: the LMI's conservatism (1 = exact)."""
+        """Lmi / exact: the LMI's conservatism (1 = exact)."""
         return self.lmi / self.exact if self.exact > 0 else float('nan')
 
     def to_dict(self) -> dict[str, Any]:

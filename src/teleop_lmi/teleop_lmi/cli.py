@@ -18,8 +18,9 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from teleop_core.config import TeleopConfig, load_config, parse_override
 from teleop_core.errors import ConfigError
+
+from teleop_core.config import TeleopConfig, load_config, parse_override
 from teleop_lmi.certify import certify, max_delay, sweep
 from teleop_lmi.errors import EquilibriumError
 from teleop_lmi.paper import PAPER_TABLE
@@ -80,7 +81,7 @@ def _cmd_certify(cfg: TeleopConfig, args: argparse.Namespace) -> int:
     payload = cert.to_dict()
     payload.pop('paper', None)
     if cert.paper is not None:
-        payload['paper'] = {k: v for k, v in vars(cert.paper).items()}
+        payload['paper'] = dict(vars(cert.paper))
     lines = [
         f'condition        {cert.condition}',
         f'gains            {cert.gains}',

@@ -16,4 +16,4 @@ class LmiInputError(LmiError, ConfigError):
 
 
 class EquilibriumError(LmiError):
-    """The static equations of the loop have no solution near the start (Newton did not converge)."""
+    """The static equations of the loop have no solution near the start (no convergence)."""

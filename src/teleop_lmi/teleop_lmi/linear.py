@@ -1,13 +1,13 @@
-"""The nominal linear loop about the synchronized equilibrium (docs/stability.md, section 2).
+r"""The nominal linear loop about the synchronized equilibrium (docs/stability.md, section 2).
 
 Both arms are the folded models of eq:finaldyn_f (impedance, friction, gravity) without operator
 force; the controller keeps only its linear part, the delayed PD coupling of eq:err-m, eq:err-s,
 eq:slide and the k r term of eq:control:
-:math:`\\tau_i = k(\\dot q_j(t-T_j) - \\dot q_i) + k\\Lambda(q_j(t-T_j) - q_i)`.
+:math:`\tau_i = k(\dot q_j(t-T_j) - \dot q_i) + k\Lambda(q_j(t-T_j) - q_i)`.
 The adaptive and robust terms, the saturation and the disturbance f_i are left out.
 
-With :math:`x = [q_m, \\dot q_m, q_s, \\dot q_s] - x^*` the loop is
-:math:`\\dot x = A_0 x + A_1 x(t - T_m) + A_2 x(t - T_s)`.
+With :math:`x = [q_m, \dot q_m, q_s, \dot q_s] - x^*` the loop is
+:math:`\dot x = A_0 x + A_1 x(t - T_m) + A_2 x(t - T_s)`.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import optimize
-
 from teleop_core.arm import FoldedArm
+
 from teleop_core.config import SideConfig, TeleopConfig
 from teleop_lmi.errors import EquilibriumError, LmiInputError
 
@@ -67,17 +67,17 @@ class LinearLoop:
     @property
     def static_error(self) -> np.ndarray:
         """Standing error e_m* = q_s* - q_m* of the equilibrium (rad)."""
-        return self.slave.q_star - self.master.q_star
+        return np.asarray(self.slave.q_star - self.master.q_star, dtype=float)
 
     def round_trip(self) -> tuple[np.ndarray, np.ndarray]:
-        """(A, B) of the equivalent single-delay loop z' = A z + B z(t - T_m - T_s).
+        """Return (A, B) of the equivalent single-delay loop z' = A z + B z(t - T_m - T_s).
 
         z = [x_m(t), x_s(t - T_s)]; the characteristic equation is the same (stability.md, 3.1).
         """
         return self.a0 + self.a2, self.a1.copy()
 
     def side_blocks(self, side: str) -> tuple[np.ndarray, np.ndarray]:
-        """(local 4x4 block, 4x4 coupling block from the remote side) of ``side``."""
+        """Return the local 4x4 block of ``side`` and its 4x4 coupling from the remote side."""
         i = 0 if side == 'master' else 4
         j = 4 - i
         coupling = self.a2 if side == 'master' else self.a1
@@ -117,7 +117,8 @@ def solve_equilibrium(config: TeleopConfig, *, start: np.ndarray | None = None,
     sol = optimize.root(_static_residual, z0, args=(arms, gain), method='hybr', tol=1e-13)
     resid = float(np.max(np.abs(_static_residual(sol.x, arms, gain))))
     if not sol.success or resid > 1e-9:
-        msg = f'static equations not solved from {z0.tolist()}: {sol.message} (residual {resid:.2e})'
+        msg = (f'static equations not solved from {z0.tolist()}: {sol.message} '
+               f'(residual {resid:.2e})')
         raise EquilibriumError(msg)
     return sol.x[:2].copy(), sol.x[2:].copy()
 
@@ -136,7 +137,7 @@ def _stiffness(arm: FoldedArm, q: np.ndarray) -> np.ndarray:
     dj2 = np.array([[-l2 * c12, -l2 * c12], [-l2 * s12, -l2 * s12]])
     ks = p.impedance.stiffness * (j.T @ j) + np.column_stack([dj1.T @ d, dj2.T @ d])
     kc = np.diag(np.asarray(p.coulomb) * np.cos(q))
-    return kg + ks + kc
+    return np.asarray(kg + ks + kc, dtype=float)
 
 
 def _side_linearization(arm: FoldedArm, q: np.ndarray, tau0: np.ndarray) -> SideLinearization:
@@ -200,8 +201,9 @@ def finite_difference_matrices(config: TeleopConfig, loop: LinearLoop, *, step: 
         for col in range(4):
             dv = np.zeros(4)
             dv[col] = step
-            d_loc = (rhs(loc0 + dv, rem0, arms[side]) - rhs(loc0 - dv, rem0, arms[side])) / (2 * step)
-            d_rem = (rhs(loc0, rem0 + dv, arms[side]) - rhs(loc0, rem0 - dv, arms[side])) / (2 * step)
+            arm = arms[side]
+            d_loc = (rhs(loc0 + dv, rem0, arm) - rhs(loc0 - dv, rem0, arm)) / (2 * step)
+            d_rem = (rhs(loc0, rem0 + dv, arm) - rhs(loc0, rem0 - dv, arm)) / (2 * step)
             a[0][i:i + 4, i + col] = d_loc
             a[delayed][i:i + 4, j + col] = d_rem
     return a[0], a[1], a[2]

@@ -1,20 +1,22 @@
-"""The paper's delay condition exactly as printed: eq:Theta-m, eq:Theta-s, eq:lmi.
+r"""The paper's delay condition exactly as printed: eq:Theta-m, eq:Theta-s, eq:lmi.
 
-Decision variables: :math:`Q_m, Q_s, R_m, R_s \\succ 0` and free matrices
+Decision variables: :math:`Q_m, Q_s, R_m, R_s \succ 0` and free matrices
 :math:`N_1, N_2, N_3, L_1, L_2, L_3` (all 2x2). Data: :math:`k_m = k_s = k`,
-:math:`B_h, B_e` (the impedance dampings, as :math:`b I`), :math:`\\Lambda_m = \\Lambda_s`,
+:math:`B_h, B_e` (the impedance dampings, as :math:`b I`), :math:`\Lambda_m = \Lambda_s`,
 :math:`T_m, T_s`. Strict inequalities are imposed as ``<< -EPS I`` and ``>> EPS I``.
 
 The condition can never hold (PAPER_NOTES; stability.md, section 1): for
-:math:`x = [0; \\Lambda e; 0; e]` the printed blocks give
-:math:`x^T\\Theta_m x = (\\Lambda e)^T S_s (\\Lambda e) > 0` for every choice of the decision
-variables, because the injected residual :math:`\\Pi_m` (eq:residuals) vanishes there.
+:math:`x = [0; \Lambda e; 0; e]` the printed blocks give
+:math:`x^T\Theta_m x = (\Lambda e)^T S_s (\Lambda e) > 0` for every choice of the decision
+variables, because the injected residual :math:`\Pi_m` (eq:residuals) vanishes there.
 """
 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import cvxpy as cp
 import numpy as np
@@ -46,12 +48,20 @@ PAPER_TABLE: tuple[tuple[float, float, str], ...] = (
 )
 """tab:LMI_feasibility: (T, -lambda_max(Theta) as printed, status as printed)."""
 
+_cpx: Any = cp
+"""cvxpy's atoms (bmat, vstack, trace, abs) and Problem.solve carry no type hints."""
+
+
+def _solve_untyped(prob: cp.Problem, **kwargs: Any) -> None:
+    solve: Any = prob.solve
+    solve(**kwargs)
+
 
 def _he(x: np.ndarray) -> np.ndarray:
-    return x + x.T
+    return np.asarray(x + x.T, dtype=float)
 
 
-def theta_blocks(k: float, b: float, lam: np.ndarray, t_other: float, q_own: np.ndarray,
+def theta_blocks(k: float, b: float, lam: np.ndarray, t_other: float, *, q_own: np.ndarray,
                  q_other: np.ndarray, r_other: np.ndarray, n1: np.ndarray, n2: np.ndarray,
                  n3: np.ndarray) -> np.ndarray:
     """Theta_m of eq:Theta-m in numpy (Theta_s is the same with the slave's data and L_i).
@@ -68,11 +78,11 @@ def theta_blocks(k: float, b: float, lam: np.ndarray, t_other: float, q_own: np.
         [n2, n1, -q_own, n3],
         [(n2.T @ lam - n3).T, (n1.T @ lam - n3).T, n3.T, _he(n3.T @ lam)],
     ])
-    return 0.5 * (th + th.T)
+    return np.asarray(0.5 * (th + th.T), dtype=float)
 
 
 def witness(lam: np.ndarray, e: np.ndarray | None = None) -> np.ndarray:
-    """x = [r; v; w; e] = [0; Lambda e; 0; e] of PAPER_NOTES (default e = [1, 0])."""
+    """X = [r; v; w; e] = [0; Lambda e; 0; e] of PAPER_NOTES (default e = [1, 0])."""
     n = lam.shape[0]
     e = np.eye(n)[0] if e is None else np.asarray(e, dtype=float)
     return np.concatenate([np.zeros(n), lam @ e, np.zeros(n), e])
@@ -106,25 +116,26 @@ def _variables() -> dict[str, cp.Variable]:
     return out
 
 
-def _theta_expr(k: float, b: float, lam: np.ndarray, t_other: float, q_own: cp.Variable,
+def _theta_expr(k: float, b: float, lam: np.ndarray, t_other: float, *, q_own: cp.Variable,
                 q_other: cp.Variable, r_other: cp.Variable, n1: cp.Variable, n2: cp.Variable,
                 n3: cp.Variable) -> cp.Expression:
     eye = np.eye(2)
     s_other = q_other + t_other * r_other
-    th = cp.bmat([
+    th = _cpx.bmat([
         [-(k + b) * eye - (n2 + n2.T), -n1 - n2.T, n2.T, n2.T @ lam - n3],
         [(-n1 - n2.T).T, s_other - (n1 + n1.T), n1.T, n1.T @ lam - n3],
         [n2, n1, -q_own, n3],
         [(n2.T @ lam - n3).T, (n1.T @ lam - n3).T, n3.T, n3.T @ lam + lam @ n3],
     ])
-    return 0.5 * (th + th.T)
+    sym: cp.Expression = 0.5 * (th + th.T)
+    return sym
 
 
 def _solve(prob: cp.Problem) -> str:
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings('ignore', message='Solution may be inaccurate')
-            prob.solve(solver='CLARABEL', warm_start=False)
+            _solve_untyped(prob, solver='CLARABEL', warm_start=False)
     except cp.SolverError:
         return 'solver_error'
     return str(prob.status)
@@ -144,54 +155,76 @@ def paper_condition(config: TeleopConfig, *, forward_delay: float | None = None,
     bh, be = config.master.impedance.damping, config.slave.impedance.damping
     lam = config.controller.sliding_lambda * np.eye(2)
     eye2, eye8 = np.eye(2), np.eye(8)
+    data = _Data(k, bh, be, lam, tm, ts)
 
     v = _variables()
-    th_m = _theta_expr(k, bh, lam, tm, v['qm'], v['qs'], v['rs'], v['n1'], v['n2'], v['n3'])
-    th_s = _theta_expr(k, be, lam, ts, v['qs'], v['qm'], v['rm'], v['l1'], v['l2'], v['l3'])
+    th_m = _theta_expr(k, bh, lam, tm, **_side_vars(v, 'master'))
+    th_s = _theta_expr(k, be, lam, ts, **_side_vars(v, 'slave'))
     pos = [v[name] >> EPS * eye2 for name in ('qm', 'qs', 'rm', 'rs')]
     strict = cp.Problem(cp.Minimize(0), [th_m << -EPS * eye8, th_s << -EPS * eye8, *pos])
     status = _solve(strict)
     feasible = False
     if status == cp.OPTIMAL:
         nums = {name: np.asarray(x.value) for name, x in v.items()}
-        feasible = _max_eig(k, bh, be, lam, tm, ts, nums) < 0.0
+        feasible = _max_eig(data, nums) < 0.0
 
     v = _variables()
     t = cp.Variable()
-    th_m = _theta_expr(k, bh, lam, tm, v['qm'], v['qs'], v['rs'], v['n1'], v['n2'], v['n3'])
-    th_s = _theta_expr(k, be, lam, ts, v['qs'], v['qm'], v['rm'], v['l1'], v['l2'], v['l3'])
+    th_m = _theta_expr(k, bh, lam, tm, **_side_vars(v, 'master'))
+    th_s = _theta_expr(k, be, lam, ts, **_side_vars(v, 'slave'))
     pos = [v[name] >> EPS * eye2 for name in ('qm', 'qs', 'rm', 'rs')]
-    box = [cp.abs(x) <= BOUND for x in v.values()]
+    box = [_cpx.abs(x) <= BOUND for x in v.values()]
     margin_prob = cp.Problem(cp.Maximize(t), [th_m << -t * eye8, th_s << -t * eye8, *pos, *box])
     margin_status = _solve(margin_prob)
     margin = max_eig = wval = wbound = None
     if margin_status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and t.value is not None:
         margin = float(t.value)
         nums = {name: np.asarray(x.value) for name, x in v.items()}
-        max_eig = _max_eig(k, bh, be, lam, tm, ts, nums)
-        wval, wbound = _witness_values(k, bh, lam, tm, nums)
+        max_eig = _max_eig(data, nums)
+        wval, wbound = _witness_values(data, nums)
     return PaperResult(tm, ts, feasible, status, margin, margin_status, max_eig, wval, wbound)
 
 
 def _sym(x: np.ndarray) -> np.ndarray:
-    return 0.5 * (x + x.T)
+    return np.asarray(0.5 * (x + x.T), dtype=float)
 
 
-def _max_eig(k: float, bh: float, be: float, lam: np.ndarray, tm: float, ts: float,
-             v: dict[str, np.ndarray]) -> float:
-    th_m = theta_blocks(k, bh, lam, tm, _sym(v['qm']), _sym(v['qs']), _sym(v['rs']), v['n1'],
-                        v['n2'], v['n3'])
-    th_s = theta_blocks(k, be, lam, ts, _sym(v['qs']), _sym(v['qm']), _sym(v['rm']), v['l1'],
-                        v['l2'], v['l3'])
+def _side_vars(v: Mapping[str, Any], side: str) -> dict[str, Any]:
+    """Map the decision variables onto theta_blocks' arguments for Theta_m or Theta_s."""
+    if side == 'master':
+        return {'q_own': v['qm'], 'q_other': v['qs'], 'r_other': v['rs'], 'n1': v['n1'],
+                'n2': v['n2'], 'n3': v['n3']}
+    return {'q_own': v['qs'], 'q_other': v['qm'], 'r_other': v['rm'], 'n1': v['l1'],
+            'n2': v['l2'], 'n3': v['l3']}
+
+
+@dataclass(frozen=True)
+class _Data:
+    k: float
+    bh: float
+    be: float
+    lam: np.ndarray
+    tm: float
+    ts: float
+
+
+def _numeric(v: dict[str, np.ndarray], side: str) -> dict[str, Any]:
+    out = _side_vars(v, side)
+    for key in ('q_own', 'q_other', 'r_other'):
+        out[key] = _sym(out[key])
+    return out
+
+
+def _max_eig(d: _Data, v: dict[str, np.ndarray]) -> float:
+    th_m = theta_blocks(d.k, d.bh, d.lam, d.tm, **_numeric(v, 'master'))
+    th_s = theta_blocks(d.k, d.be, d.lam, d.ts, **_numeric(v, 'slave'))
     return float(max(np.linalg.eigvalsh(th_m)[-1], np.linalg.eigvalsh(th_s)[-1]))
 
 
-def _witness_values(k: float, bh: float, lam: np.ndarray, tm: float, v: dict[str, np.ndarray]
-                    ) -> tuple[float, float]:
-    th_m = theta_blocks(k, bh, lam, tm, _sym(v['qm']), _sym(v['qs']), _sym(v['rs']), v['n1'],
-                        v['n2'], v['n3'])
-    x = witness(lam)
+def _witness_values(d: _Data, v: dict[str, np.ndarray]) -> tuple[float, float]:
+    th_m = theta_blocks(d.k, d.bh, d.lam, d.tm, **_numeric(v, 'master'))
+    x = witness(d.lam)
     e = x[6:]
-    s_s = _sym(v['qs']) + tm * _sym(v['rs'])
+    s_s = _sym(v['qs']) + d.tm * _sym(v['rs'])
     nx = float(x @ x)
-    return float(x @ th_m @ x) / nx, float((lam @ e) @ s_s @ (lam @ e)) / nx
+    return float(x @ th_m @ x) / nx, float((d.lam @ e) @ s_s @ (d.lam @ e)) / nx

@@ -1,7 +1,8 @@
 """Cross-check of the exact decay rate against the nonlinear simulator (stability.md, section 8).
 
 The scenario is moved to its equilibrium: operator force off, both arms started at rest at the
-solved equilibrium, the spring anchors left where the configuration puts them. Two runs of ``teleop_core.sim.simulate`` follow: one
+solved equilibrium, the spring anchors left where the configuration puts them. Two runs of
+``teleop_core.sim.simulate`` follow: one
 from the equilibrium, one with ``q_m1`` perturbed. The difference of the two runs cancels what
 remains of the equilibrium mismatch; its envelope (maxima over windows) is fitted by an
 exponential. The same fit on the nominal linear loop's response (:func:`linear_response`) is
@@ -16,9 +17,9 @@ from typing import Any
 
 import numpy as np
 from scipy import linalg
+from teleop_core.sim import simulate
 
 from teleop_core.config import TeleopConfig
-from teleop_core.sim import simulate
 from teleop_lmi.certify import exact_decay_rate
 from teleop_lmi.linear import LinearLoop, linear_loop, solve_equilibrium
 
@@ -57,7 +58,7 @@ class SimDecay:
 
 
 def equilibrium_config(config: TeleopConfig, *, duration: float | None = None) -> TeleopConfig:
-    """The configuration with the operator force off, both arms started at rest at q*.
+    """Return the configuration with the operator force off, both arms at rest at q*.
 
     The spring anchors stay where the configuration puts them (``scenario.anchor``); only the
     initial positions move (through ``dataclasses.replace``, since in ``common`` mode the file
@@ -127,7 +128,8 @@ def simulated_decay(config: TeleopConfig, *, perturbation: float = 0.01, duratio
     """Fit the decay rate of the simulator's response to a perturbation of q_m1.
 
     :param perturbation: offset of q_m1 at t = 0, rad (small: no saturation at any preset).
-    :param fit_start: start of the fit, s (default min(30, 8 / alpha_exact)) (skips the faster modes: the rightmost roots come in a
+    :param fit_start: start of the fit, s (default min(30, 8 / alpha_exact)); it skips the
+        faster modes: the rightmost roots come in a
         chain about 31 rad/s apart whose real parts differ little, so the envelope reaches the
         slowest rate late).
     :param window: envelope window, s (a few periods of the slow mode).
@@ -152,4 +154,5 @@ def simulated_decay(config: TeleopConfig, *, perturbation: float = 0.01, duratio
     q_end = np.concatenate([ref.master.q[-1], ref.slave.q[-1]])
     gap = float(np.max(np.abs(q_end - np.concatenate([base.master.q0, base.slave.q0]))))
     return SimDecay(perturbation=perturbation, alpha_sim=rate, alpha_linear=rate_lin,
-                    alpha_exact=alpha_exact, fit_start=start, fit_end=end, saturated=sat, equilibrium_gap=gap)
+                    alpha_exact=alpha_exact, fit_start=start, fit_end=end, saturated=sat,
+                    equilibrium_gap=gap)

@@ -1,18 +1,18 @@
-"""A sound, delay-dependent LMI for a guaranteed decay rate (stability.md, section 5).
+r"""A sound, delay-dependent LMI for a guaranteed decay rate (stability.md, section 5).
 
-The round-trip loop is written with its delayed output, :math:`\\dot z = A z + E\\,y(t-h)`,
+The round-trip loop is written with its delayed output, :math:`\dot z = A z + E\,y(t-h)`,
 :math:`y = C z` (only the transmitted PD signal is delayed; :math:`B = EC`). For a rate
-:math:`\\alpha \\ge 0`, :math:`w = e^{\\alpha t} z` obeys
-:math:`\\dot w = (A + \\alpha I) w + e^{\\alpha h} E\\,C w(t-h)`, and z decays at least at rate
+:math:`\alpha \ge 0`, :math:`w = e^{\alpha t} z` obeys
+:math:`\dot w = (A + \alpha I) w + e^{\alpha h} E\,C w(t-h)`, and z decays at least at rate
 alpha when w is asymptotically stable (stability.md, Lemma 2). The stability of w is proved
 with the Bessel-Legendre Lyapunov-Krasovskii functional of order N (Seuret and Gouaisbaut,
 Systems & Control Letters 81, 2015), put on the delayed output:
 
 .. math::
-    V = \\eta^T P \\eta + \\int_{t-h}^t y^T S y + h \\int_{-h}^0 \\int_{t+\\theta}^t
-        \\dot y^T R \\dot y, \\qquad
-    \\eta = [w, \\Omega_0, \\dots, \\Omega_{N-1}],\\
-    \\Omega_k = \\tfrac1h \\int_{-h}^0 \\ell_k(\\theta) y(t+\\theta) d\\theta,
+    V = \eta^T P \eta + \int_{t-h}^t y^T S y + h \int_{-h}^0 \int_{t+\theta}^t
+        \dot y^T R \dot y, \qquad
+    \eta = [w, \Omega_0, \dots, \Omega_{N-1}],\
+    \Omega_k = \tfrac1h \int_{-h}^0 \ell_k(\theta) y(t+\theta) d\theta,
 
 with the Legendre polynomials l_k shifted to [-h, 0]. Bessel's inequality bounds the double
 integral and gives the LMI of :func:`lmi_blocks` (stability.md, eq. BL). The data enter through
@@ -61,6 +61,14 @@ SOLVER_LADDER: tuple[dict[str, float], ...] = (
 static regularization (1e-8) sometimes fails on the first KKT factorization of eq. BL."""
 
 _FINAL = (cp.OPTIMAL, cp.INFEASIBLE)
+
+_cpx: Any = cp
+"""cvxpy's atoms (bmat, vstack, trace, abs) and Problem.solve carry no type hints."""
+
+
+def _solve_untyped(prob: cp.Problem, **kwargs: Any) -> None:
+    solve: Any = prob.solve
+    solve(**kwargs)
 
 
 def legendre_derivative(k: int) -> np.ndarray:
@@ -128,10 +136,10 @@ def _selectors(n: int, r: int, order: int, c: np.ndarray | None
     return g_eta, gam, e(0), e(1)
 
 
-def lmi_blocks(a: np.ndarray, e_mat: np.ndarray, c: np.ndarray, h: float, alpha: float,
+def lmi_blocks(a: np.ndarray, e_mat: np.ndarray, c: np.ndarray, h: float, alpha: float, *,
                order: int, p: np.ndarray, s: np.ndarray, r_mat: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
-    """(derivative LMI, positivity matrix) of eq. BL rebuilt in numpy from given P, S, R.
+    """Rebuild (derivative LMI, positivity matrix) of eq. BL in numpy from given P, S, R.
 
     The decay rate ``alpha`` is proved when the first is negative definite, the second positive
     definite and S positive semidefinite (R > 0 is implied by the first).
@@ -234,7 +242,8 @@ class DecayLmi:
         if t is None:
             return LmiResult(alpha, delay, False, status, None, None)
         p, s, rm = (_sym(var[k].value) for k in ('p', 's', 'r'))
-        big, pos = lmi_blocks(real.a, real.e, real.c, 1.0, alpha_s, self.order, p, s, rm)
+        big, pos = lmi_blocks(real.a, real.e, real.c, 1.0, alpha_s, order=self.order, p=p,
+                              s=s, r_mat=rm)
         worst = max(float(np.linalg.eigvalsh(big)[-1]), float(-np.linalg.eigvalsh(pos)[0]),
                     float(-np.linalg.eigvalsh(s)[0]))
         ok = status == cp.OPTIMAL and t > EPS and worst < 0.0
@@ -255,7 +264,7 @@ class DecayLmi:
 
 
 def lyapunov_blocks(a: np.ndarray, alpha: float, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """((A + alpha I)^T P + P (A + alpha I), P): the delay-free decay certificate (h = 0)."""
+    """Return ((A + alpha I)^T P + P (A + alpha I), P), the delay-free certificate (h = 0)."""
     a_al = a + alpha * np.eye(a.shape[0])
     lyap = a_al.T @ p + p @ a_al
     return 0.5 * (lyap + lyap.T), 0.5 * (p + p.T)
@@ -263,7 +272,7 @@ def lyapunov_blocks(a: np.ndarray, alpha: float, p: np.ndarray) -> tuple[np.ndar
 
 def _sym(x: Any) -> np.ndarray:
     m = np.asarray(x, dtype=float)
-    return 0.5 * (m + m.T)
+    return np.asarray(0.5 * (m + m.T), dtype=float)
 
 
 def _run(prob: cp.Problem, t: cp.Variable) -> tuple[str, float | None]:
@@ -272,7 +281,7 @@ def _run(prob: cp.Problem, t: cp.Variable) -> tuple[str, float | None]:
         try:
             with warnings.catch_warnings():
                 warnings.filterwarnings('ignore', message='Solution may be inaccurate')
-                prob.solve(solver=SOLVER, warm_start=False, **options)
+                _solve_untyped(prob, solver=SOLVER, warm_start=False, **options)
         except cp.SolverError:
             status = 'solver_error'
             continue
@@ -301,14 +310,14 @@ def _delay_problem(n: int, r: int, order: int) -> Compiled:
     hcfx = cp.Parameter((r, dim))
     invh = cp.Parameter(nonneg=True)
     h = cp.Parameter(nonneg=True)
-    f_eta = cp.vstack([fx] + [invh * gam[k] for k in range(order)])
+    f_eta = _cpx.vstack([fx] + [invh * gam[k] for k in range(order)])
     cross = g_eta.T @ p @ f_eta
     cy = c @ e_w
     phi = cross + cross.T + cy.T @ s @ cy - e_yh.T @ s @ e_yh
     for k in range(order + 1):
         phi = phi - (2 * k + 1) * (gam[k].T @ rm @ gam[k])
     rf = rm @ hcfx
-    big = cp.bmat([[phi, rf.T], [rf, -rm]])
+    big = _cpx.bmat([[phi, rf.T], [rf, -rm]])
     big = 0.5 * (big + big.T)
     pos: Any = p
     if order:
@@ -317,10 +326,10 @@ def _delay_problem(n: int, r: int, order: int) -> Compiled:
             row: list[Any] = [np.zeros((r, n))]
             row += [(2 * i + 1) * h * s if j == i else np.zeros((r, r)) for j in range(order)]
             blocks.append(row)
-        pos = p + cp.bmat(blocks)
+        pos = p + _cpx.bmat(blocks)
     pos = 0.5 * (pos + pos.T)
     cons = [big << -t * np.eye(big.shape[0]), pos >> t * np.eye(n + r * order), s >> 0,
-            cp.trace(pos) + cp.trace(s) + cp.trace(rm) == 1.0]
+            _cpx.trace(pos) + _cpx.trace(s) + _cpx.trace(rm) == 1.0]
     prob = cp.Problem(cp.Maximize(t), cons)
     return prob, {'fx': fx, 'hcfx': hcfx, 'invh': invh, 'h': h}, {'p': p, 's': s, 'r': rm, 't': t}
 
@@ -331,6 +340,6 @@ def _free_problem(n: int) -> Compiled:
     t = cp.Variable()
     a = cp.Parameter((n, n))
     lyap = a.T @ p + p @ a
-    cons = [0.5 * (lyap + lyap.T) << -t * np.eye(n), p >> t * np.eye(n), cp.trace(p) == 1.0]
+    cons = [0.5 * (lyap + lyap.T) << -t * np.eye(n), p >> t * np.eye(n), _cpx.trace(p) == 1.0]
     prob = cp.Problem(cp.Maximize(t), cons)
     return prob, {'a': a}, {'p': p, 't': t}

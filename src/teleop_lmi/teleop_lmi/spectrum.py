@@ -1,10 +1,10 @@
-"""The exact spectrum of a linear delay system, independent of any LMI (stability.md, section 4).
+r"""The exact spectrum of a linear delay system, independent of any LMI (stability.md, section 4).
 
-For :math:`\\dot x = A_0 x + \\sum_k A_k x(t - \\tau_k)` the characteristic matrix is
-:math:`\\Delta(s) = sI - A_0 - \\sum_k A_k e^{-s\\tau_k}`. The rightmost roots of
-:math:`\\det\\Delta(s) = 0` come from a Chebyshev collocation of the infinitesimal generator on
-:math:`[-\\tau_{max}, 0]` (Breda, Maset and Vermiglio, 2005), each polished by Newton's method on
-:math:`\\det\\Delta` (step :math:`1/\\mathrm{tr}(\\Delta^{-1}\\Delta')`), and the collocation size
+For :math:`\dot x = A_0 x + \sum_k A_k x(t - \tau_k)` the characteristic matrix is
+:math:`\Delta(s) = sI - A_0 - \sum_k A_k e^{-s\tau_k}`. The rightmost roots of
+:math:`\det\Delta(s) = 0` come from a Chebyshev collocation of the infinitesimal generator on
+:math:`[-\tau_{max}, 0]` (Breda, Maset and Vermiglio, 2005), each polished by Newton's method on
+:math:`\det\Delta` (step :math:`1/\mathrm{tr}(\Delta^{-1}\Delta')`), and the collocation size
 is doubled until the rightmost root no longer moves. The decay rate is minus the spectral abscissa.
 """
 
@@ -83,7 +83,7 @@ def _interp_row(nodes: np.ndarray, point: float) -> np.ndarray:
         row[hit[0]] = 1.0
         return row
     terms = w / diff
-    return terms / terms.sum()
+    return np.asarray(terms / terms.sum(), dtype=float)
 
 
 def _check(a0: np.ndarray, delayed: Sequence[tuple[np.ndarray, float]]) -> int:
@@ -98,7 +98,7 @@ def _check(a0: np.ndarray, delayed: Sequence[tuple[np.ndarray, float]]) -> int:
         if not (math.isfinite(tau) and tau >= 0.0):
             msg = f'delays must be finite and >= 0, got {tau!r}'
             raise LmiInputError(msg)
-    return n
+    return int(n)
 
 
 def generator_matrix(a0: np.ndarray, delayed: Sequence[tuple[np.ndarray, float]], m: int
@@ -202,8 +202,10 @@ def _sorted_upper(ev: np.ndarray) -> np.ndarray:
 def _dedupe(roots: np.ndarray) -> np.ndarray:
     roots = roots[np.argsort(-roots.real)]
     out: list[complex] = []
-    for s in roots:
-        s = complex(s.real, abs(s.imag)) if abs(s.imag) < 1e-9 * max(1.0, abs(s)) else complex(s)
+    for raw in roots:
+        s = complex(raw)
+        if abs(s.imag) < 1e-9 * max(1.0, abs(s)):
+            s = complex(s.real, abs(s.imag))
         if s.imag < 0:
             continue
         if all(abs(s - t) > 1e-7 * max(1.0, abs(s)) for t in out):
@@ -253,5 +255,6 @@ def loop_gain(local: tuple[np.ndarray, np.ndarray], remote: tuple[np.ndarray, np
         gm = np.linalg.solve(1j * w * eye - am, cm)
         gs = np.linalg.solve(1j * w * eye - as_, cs)
         rho[idx] = np.max(np.abs(np.linalg.eigvals(gm @ gs)))
-    hurwitz = bool(np.all(np.linalg.eigvals(am).real < 0) and np.all(np.linalg.eigvals(as_).real < 0))
+    hurwitz = bool(np.all(np.linalg.eigvals(am).real < 0)
+                   and np.all(np.linalg.eigvals(as_).real < 0))
     return LoopGain(omega=omega, rho=rho, local_hurwitz=hurwitz)
