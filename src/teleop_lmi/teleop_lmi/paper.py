@@ -132,13 +132,20 @@ def _theta_expr(k: float, b: float, lam: np.ndarray, t_other: float, *, q_own: c
 
 
 def _solve(prob: cp.Problem) -> str:
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings('ignore', message='Solution may be inaccurate')
-            _solve_untyped(prob, solver='CLARABEL', warm_start=False)
-    except cp.SolverError:
-        return 'solver_error'
-    return str(prob.status)
+    """Solve with Clarabel, retrying with more static regularization on a solver failure."""
+    status = 'solver_error'
+    for options in ({}, {'static_regularization_constant': 1e-7},
+                    {'static_regularization_constant': 1e-6}):
+        try:
+            with warnings.catch_warnings():
+                warnings.filterwarnings('ignore', message='Solution may be inaccurate')
+                _solve_untyped(prob, solver='CLARABEL', warm_start=False, **options)
+        except cp.SolverError:
+            continue
+        status = str(prob.status)
+        if status in (cp.OPTIMAL, cp.INFEASIBLE):
+            break
+    return status
 
 
 def paper_condition(config: TeleopConfig, *, forward_delay: float | None = None,
