@@ -45,7 +45,8 @@ def main() -> None:
     ]
     print(f'gains {cfg.gains}')
     for name, secs, target in rows:
-        goal = '' if target is None else f'  (target < {target:g} s: {"ok" if secs < target else "MISSED"})'
+        verdict = 'ok' if target is not None and secs < target else 'MISSED'
+        goal = '' if target is None else f'  (target < {target:g} s: {verdict})'
         print(f'{name:40s} {secs:7.3f} s{goal}')
 
 

@@ -26,6 +26,7 @@ from teleop_lmi.spectrum import rightmost_roots
 
 __all__ = [
     'CONDITIONS',
+    'LEGENDRE_ORDER',
     'Certificate',
     'MaxDelay',
     'SweepRow',
@@ -44,7 +45,12 @@ DELAY_TOL = 1e-3
 DELAY_CAP = 5.0
 """Largest one-way delay the max-delay search looks at, s."""
 
-_LMI = DecayLmi(order=1)
+LEGENDRE_ORDER = 1
+"""Default order N of the Bessel-Legendre functional (1: Wirtinger), stability.md 5.3."""
+
+
+def _lmi(order: int) -> DecayLmi:
+    return DecayLmi(order=order)
 
 
 def _check_delays(tm: float, ts: float) -> None:
@@ -62,7 +68,7 @@ def exact_decay_rate(loop: LinearLoop, tm: float, ts: float) -> tuple[float, com
 
 
 def lmi_decay_rate(loop: LinearLoop, round_trip: float, *, alpha_min: float,
-                   alpha_exact: float, steps: int = ALPHA_STEPS
+                   alpha_exact: float, steps: int = ALPHA_STEPS, order: int = LEGENDRE_ORDER
                    ) -> tuple[LmiResult, LmiResult | None]:
     """Solve the sound LMI at alpha_min, then bisect for the best verified rate.
 
@@ -72,19 +78,20 @@ def lmi_decay_rate(loop: LinearLoop, round_trip: float, *, alpha_min: float,
     when alpha_min is not proved); it is None when no alpha >= 0 is proved.
     """
     a, b = loop.round_trip()
-    first = _LMI.solve(a, b, round_trip, alpha_min)
+    lmi = _lmi(order)
+    first = lmi.solve(a, b, round_trip, alpha_min)
     if alpha_exact <= 0.0:
         return first, None
     if first.feasible:
         lo, hi, best = alpha_min, alpha_exact, first
     else:
-        zero = _LMI.solve(a, b, round_trip, 0.0) if alpha_min > 0 else first
+        zero = lmi.solve(a, b, round_trip, 0.0) if alpha_min > 0 else first
         if not zero.feasible:
             return first, None
         lo, hi, best = 0.0, min(alpha_min, alpha_exact), zero
     for _ in range(steps):
         mid = 0.5 * (lo + hi)
-        res = _LMI.solve(a, b, round_trip, mid)
+        res = lmi.solve(a, b, round_trip, mid)
         if res.feasible:
             lo, best = mid, res
         else:
@@ -123,8 +130,11 @@ class Certificate:
         return out
 
 
-def certify(config: TeleopConfig, *, condition: str = 'sound') -> Certificate:
+def certify(config: TeleopConfig, *, condition: str = 'sound',
+            order: int = LEGENDRE_ORDER) -> Certificate:
     """Certify the configured delays under ``condition`` ('sound' or 'paper').
+
+    ``order`` is the Legendre order N of the sound LMI (stability.md 5.3).
 
     Never raises on infeasibility: an unproved or unverified condition gives
     ``certified=False`` with the reason in ``message``.
@@ -155,7 +165,8 @@ def certify(config: TeleopConfig, *, condition: str = 'sound') -> Certificate:
                    f'{wit} > 0 for any decision variables); it proves no decay rate')
         return Certificate(certified=res.feasible, alpha_lmi=None, solver_status=res.status,
                            verified_max_eig=res.max_eig, message=message, paper=res, **common)
-    first, best = lmi_decay_rate(loop, tm + ts, alpha_min=alpha_min, alpha_exact=alpha_exact)
+    first, best = lmi_decay_rate(loop, tm + ts, alpha_min=alpha_min, alpha_exact=alpha_exact,
+                                 order=order)
     certified = first.feasible and best is not None and best.alpha >= alpha_min
     shown = best if best is not None else first
     alpha_lmi = None if best is None else best.alpha
@@ -186,7 +197,8 @@ class SweepRow:
     alpha_exact: float
 
 
-def sweep(config: TeleopConfig, delays: Sequence[float]) -> list[SweepRow]:
+def sweep(config: TeleopConfig, delays: Sequence[float], *,
+          order: int = LEGENDRE_ORDER) -> list[SweepRow]:
     """Paper verdict, LMI alpha and exact alpha for T_m = T_s = each delay.
 
     :raises LmiInputError: a negative or non-finite delay.
@@ -196,7 +208,8 @@ def sweep(config: TeleopConfig, delays: Sequence[float]) -> list[SweepRow]:
     for d in delays:
         _check_delays(d, d)
         ex, _ = exact_decay_rate(loop, d, d)
-        _, best = lmi_decay_rate(loop, 2 * d, alpha_min=config.min_decay_rate, alpha_exact=ex)
+        _, best = lmi_decay_rate(loop, 2 * d, alpha_min=config.min_decay_rate, alpha_exact=ex,
+                                 order=order)
         pap = paper_condition(config, forward_delay=d, backward_delay=d)
         rows.append(SweepRow(d, pap.feasible, pap.status, pap.margin,
                              None if best is None else best.alpha, ex))
@@ -238,7 +251,8 @@ def _bisect(ok: Callable[[float], bool], lo: float, hi: float, tol: float) -> fl
     return lo
 
 
-def max_delay(config: TeleopConfig, *, tol: float = DELAY_TOL) -> MaxDelay:
+def max_delay(config: TeleopConfig, *, tol: float = DELAY_TOL,
+              order: int = LEGENDRE_ORDER) -> MaxDelay:
     """Bisect the largest T (T_m = T_s = T) with decay >= min_decay_rate, LMI and exact.
 
     The exact boundary is bracketed by doubling from 0.05 s, then located by Brent's method to
@@ -263,8 +277,10 @@ def max_delay(config: TeleopConfig, *, tol: float = DELAY_TOL) -> MaxDelay:
     if not capped and exact_gap(exact) < 0.0:
         exact -= tol / 8  # stay on the side where the rate holds
 
+    solver = _lmi(order)
+
     def lmi_ok(t: float) -> bool:
-        return _LMI.solve(a, b, 2 * t, alpha_min).feasible
+        return solver.solve(a, b, 2 * t, alpha_min).feasible
 
     upper = exact + tol
     guess = 0.75 * exact

@@ -21,7 +21,7 @@ from typing import Any
 from teleop_core.errors import ConfigError
 
 from teleop_core.config import TeleopConfig, load_config, parse_override
-from teleop_lmi.certify import certify, max_delay, sweep
+from teleop_lmi.certify import LEGENDRE_ORDER, certify, max_delay, sweep
 from teleop_lmi.errors import EquilibriumError
 from teleop_lmi.paper import PAPER_TABLE
 
@@ -38,6 +38,8 @@ def _parser() -> argparse.ArgumentParser:
     common.add_argument('--set', dest='overrides', action='append', default=[],
                         metavar='NAME=VALUE', help='override a parameter (repeatable)')
     common.add_argument('--json', action='store_true', help='print JSON instead of text')
+    common.add_argument('--order', type=int, default=LEGENDRE_ORDER,
+                        help='Legendre order N of the sound LMI (default: %(default)s, Wirtinger)')
     parser = argparse.ArgumentParser(prog='teleop-lmi', description=__doc__.split('\n')[0])
     sub = parser.add_subparsers(dest='command', required=True)
     cert = sub.add_parser('certify', parents=[common], help='certify the configured delays')
@@ -77,7 +79,7 @@ def _emit(payload: dict[str, Any], text: str, as_json: bool) -> None:
 
 
 def _cmd_certify(cfg: TeleopConfig, args: argparse.Namespace) -> int:
-    cert = certify(cfg, condition=args.condition)
+    cert = certify(cfg, condition=args.condition, order=args.order)
     payload = cert.to_dict()
     payload.pop('paper', None)
     if cert.paper is not None:
@@ -98,7 +100,7 @@ def _cmd_certify(cfg: TeleopConfig, args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(cfg: TeleopConfig, args: argparse.Namespace) -> int:
-    rows = sweep(cfg, _delays(args.delays))
+    rows = sweep(cfg, _delays(args.delays), order=args.order)
     table = {row[0]: row for row in PAPER_TABLE}
     out = []
     lines = [f'gains {cfg.gains}, T_m = T_s = T; paper margin = max min(-lambda_max(Theta_m), '
@@ -119,7 +121,7 @@ def _cmd_sweep(cfg: TeleopConfig, args: argparse.Namespace) -> int:
 
 
 def _cmd_max_delay(cfg: TeleopConfig, args: argparse.Namespace) -> int:
-    res = max_delay(cfg)
+    res = max_delay(cfg, order=args.order)
     cap = ' (no crossing below the search cap)' if res.exact_capped else ''
     lines = [f'gains {cfg.gains}: largest T_m = T_s with decay rate >= {res.min_decay_rate:g} 1/s',
              f'  LMI    {res.lmi * 1e3:8.1f} ms one-way ({2 * res.lmi * 1e3:.1f} ms round trip)',
