@@ -105,13 +105,13 @@ def _cmd_sweep(cfg: TeleopConfig, args: argparse.Namespace) -> int:
     out = []
     lines = [f'gains {cfg.gains}, T_m = T_s = T; paper margin = max min(-lambda_max(Theta_m), '
              '-lambda_max(Theta_s))',
-             f"{'T (s)':>7} {'paper status':>22} {'paper margin':>13} {'paper printed':>24} "
+             f"{'T (s)':>7} {'paper status':>22} {'paper margin':>13} {'paper printed':>27} "
              f"{'alpha LMI':>10} {'alpha exact':>11}"]
     for row in rows:
         printed = table.get(round(row.delay, 6))
         shown = 'n/a' if printed is None else f'{printed[1]:g} ({printed[2]})'
         lines.append(f'{row.delay:7.3f} {row.paper_status:>22} {_fmt(row.paper_margin, ".3e"):>13} '
-                     f'{shown:>24} {_fmt(row.alpha_lmi):>10} {row.alpha_exact:11.4g}')
+                     f'{shown:>27} {_fmt(row.alpha_lmi):>10} {row.alpha_exact:11.4g}')
         item = dict(vars(row))
         item['paper_printed'] = None if printed is None else {'margin': printed[1],
                                                               'status': printed[2]}
