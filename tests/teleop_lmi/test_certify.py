@@ -124,3 +124,28 @@ def test_cli_json(config_path: Path, capsys: pytest.CaptureFixture[str]) -> None
     assert main(['sweep', '--config', str(config_path), '--delays', '0.1', '--json']) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc['rows'][0]['paper_printed']['status'] == 'Feasible'
+
+
+def test_zero_delay_is_certified_below_the_exact_rate(baseline: TeleopConfig) -> None:
+    """At T_m = T_s = 0 the delay-free Lyapunov LMI proves a rate close to, not above, exact."""
+    cert = certify(_at(baseline, 0.0))
+    assert cert.certified
+    assert cert.alpha_lmi is not None
+    assert cert.alpha_exact is not None
+    assert 0.8 * cert.alpha_exact <= cert.alpha_lmi <= cert.alpha_exact
+
+
+def test_asymmetric_delays_use_the_round_trip(baseline: TeleopConfig) -> None:
+    """(0.05, 0.15) has the exact rate and LMI verdict of (0.1, 0.1)."""
+    sym = certify(baseline)
+    asym = certify(baseline.with_overrides(**{'channel.forward_delay': 0.05,
+                                              'channel.backward_delay': 0.15}))
+    assert asym.certified == sym.certified
+    assert asym.alpha_exact == pytest.approx(sym.alpha_exact, rel=1e-8)
+
+
+def test_equilibrium_error_is_a_config_error() -> None:
+    """A configuration without an equilibrium is bad input for the launcher (ConfigError)."""
+    from teleop_lmi.errors import EquilibriumError  # noqa: PLC0415
+
+    assert issubclass(EquilibriumError, ConfigError)

@@ -18,7 +18,7 @@ import numpy as np
 from scipy import optimize
 
 from teleop_core.config import TeleopConfig
-from teleop_lmi.errors import LmiInputError
+from teleop_lmi.errors import LmiInputError, SpectrumError
 from teleop_lmi.linear import LinearLoop, linear_loop
 from teleop_lmi.paper import PaperResult, paper_condition
 from teleop_lmi.sound import DecayLmi, LmiResult
@@ -148,7 +148,12 @@ def certify(config: TeleopConfig, *, condition: str = 'sound',
     tm, ts = config.forward_delay, config.backward_delay
     alpha_min = config.min_decay_rate
     loop = linear_loop(config)
-    alpha_exact, root = exact_decay_rate(loop, tm, ts)
+    alpha_exact: float | None
+    root: complex | None
+    try:
+        alpha_exact, root = exact_decay_rate(loop, tm, ts)
+    except SpectrumError:
+        alpha_exact, root = None, None
     eq = tuple(float(x) for x in np.concatenate([loop.master.q_star, loop.slave.q_star]))
     common: dict[str, Any] = {
         'condition': condition, 'forward_delay': tm, 'backward_delay': ts,
@@ -165,21 +170,24 @@ def certify(config: TeleopConfig, *, condition: str = 'sound',
                    f'{wit} > 0 for any decision variables); it proves no decay rate')
         return Certificate(certified=res.feasible, alpha_lmi=None, solver_status=res.status,
                            verified_max_eig=res.max_eig, message=message, paper=res, **common)
-    first, best = lmi_decay_rate(loop, tm + ts, alpha_min=alpha_min, alpha_exact=alpha_exact,
+    # Without the exact rate the bisection on alpha is capped at max(2 alpha_min, 1) 1/s.
+    upper = alpha_exact if alpha_exact is not None else max(2 * alpha_min, 1.0)
+    first, best = lmi_decay_rate(loop, tm + ts, alpha_min=alpha_min, alpha_exact=upper,
                                  order=order)
+    exact_txt = 'n/a' if alpha_exact is None else f'{alpha_exact:.4g}'
     certified = first.feasible and best is not None and best.alpha >= alpha_min
     shown = best if best is not None else first
     alpha_lmi = None if best is None else best.alpha
     if certified:
         message = (f'CERTIFIED: decay rate >= {alpha_lmi:.4g} 1/s proved for T_m = {tm:g} s, '
-                   f'T_s = {ts:g} s (required {alpha_min:g}; exact {alpha_exact:.4g})')
-    elif alpha_exact < alpha_min:
+                   f'T_s = {ts:g} s (required {alpha_min:g}; exact {exact_txt})')
+    elif alpha_exact is not None and alpha_exact < alpha_min:
         message = (f'NOT CERTIFIED: the exact decay rate {alpha_exact:.4g} 1/s at T_m = {tm:g} s, '
                    f'T_s = {ts:g} s is below the required {alpha_min:g} 1/s; no LMI can prove it')
     else:
         proved = 'none' if alpha_lmi is None else f'{alpha_lmi:.4g}'
         message = (f'NOT CERTIFIED: the LMI proves {proved} 1/s < required {alpha_min:g} 1/s at '
-                   f'T_m = {tm:g} s, T_s = {ts:g} s (exact {alpha_exact:.4g}; solver '
+                   f'T_m = {tm:g} s, T_s = {ts:g} s (exact {exact_txt}; solver '
                    f'{first.status})')
     return Certificate(certified=certified, alpha_lmi=alpha_lmi, solver_status=first.status,
                        verified_max_eig=shown.verified_max_eig, message=message, **common)
@@ -265,7 +273,12 @@ def max_delay(config: TeleopConfig, *, tol: float = DELAY_TOL,
     a, b = loop.round_trip()
 
     def exact_gap(t: float) -> float:
-        return exact_decay_rate(loop, t, t)[0] - alpha_min
+        try:
+            return exact_decay_rate(loop, t, t)[0] - alpha_min
+        except SpectrumError:
+            # Very long delays can need more collocation nodes than allowed: count the delay
+            # as not meeting the rate (the reported boundary can only come out lower).
+            return -alpha_min
 
     if exact_gap(0.0) < 0.0:
         return MaxDelay(alpha_min, 0.0, 0.0, exact_capped=False)

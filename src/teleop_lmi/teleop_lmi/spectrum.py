@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from teleop_lmi.errors import LmiError, LmiInputError
+from teleop_lmi.errors import LmiInputError, SpectrumError
 
 __all__ = [
     'LoopGain',
@@ -49,10 +49,6 @@ class Spectrum:
     def decay_rate(self) -> float:
         """Minus the spectral abscissa, 1/s."""
         return -self.abscissa
-
-
-class SpectrumError(LmiError):
-    """The collocation did not converge within the largest allowed size."""
 
 
 def chebyshev(m: int) -> tuple[np.ndarray, np.ndarray]:
