@@ -22,7 +22,7 @@ from teleop_lmi.errors import LmiInputError, SpectrumError
 from teleop_lmi.linear import LinearLoop, linear_loop
 from teleop_lmi.paper import PaperResult, paper_condition
 from teleop_lmi.sound import DecayLmi, LmiResult
-from teleop_lmi.spectrum import rightmost_roots
+from teleop_lmi.spectrum import loop_gain, rightmost_roots
 
 __all__ = [
     'CONDITIONS',
@@ -118,6 +118,10 @@ class Certificate:
     For 'paper': lambda_max of Theta at the solver's best point (positive = not < 0)."""
     message: str
     gains: str = ''
+    loop_gain_peak: float | None = None
+    """sup_w rho(G_m(jw) G_s(jw)) of the round-trip loop gain (stability.md 4.2)."""
+    delay_independent: bool | None = None
+    """Local loops Hurwitz and loop_gain_peak < 1: stable (not: fast) for every constant delay."""
     rightmost_root: complex | None = None
     equilibrium: tuple[float, float, float, float] | None = None
     paper: PaperResult | None = field(default=None, repr=False)
@@ -155,10 +159,12 @@ def certify(config: TeleopConfig, *, condition: str = 'sound',
     except SpectrumError:
         alpha_exact, root = None, None
     eq = tuple(float(x) for x in np.concatenate([loop.master.q_star, loop.slave.q_star]))
+    lg = loop_gain(loop.side_blocks('master'), loop.side_blocks('slave'))
     common: dict[str, Any] = {
         'condition': condition, 'forward_delay': tm, 'backward_delay': ts,
         'min_decay_rate': alpha_min, 'alpha_exact': alpha_exact, 'gains': config.gains,
-        'rightmost_root': root, 'equilibrium': eq,
+        'rightmost_root': root, 'equilibrium': eq, 'loop_gain_peak': lg.peak,
+        'delay_independent': lg.delay_independent,
     }
     if condition == 'paper':
         res = paper_condition(config)

@@ -93,6 +93,8 @@ def _cmd_certify(cfg: TeleopConfig, args: argparse.Namespace) -> int:
         f'exact alpha      {_fmt(cert.alpha_exact)} 1/s',
         f'solver status    {cert.solver_status}',
         f'verified max eig {_fmt(cert.verified_max_eig, ".3e")}',
+        f'loop gain peak   {_fmt(cert.loop_gain_peak, ".4f")} (delay-independent stability: '
+        f'{cert.delay_independent})',
         cert.message,
     ]
     _emit(payload, '\n'.join(lines), args.json)

@@ -245,12 +245,10 @@ def loop_gain(local: tuple[np.ndarray, np.ndarray], remote: tuple[np.ndarray, np
     if omega is None:
         omega = np.concatenate([[0.0], np.logspace(-2, 4, 1500)])
     n = am.shape[0]
-    eye = np.eye(n)
-    rho = np.empty(omega.size)
-    for idx, w in enumerate(omega):
-        gm = np.linalg.solve(1j * w * eye - am, cm)
-        gs = np.linalg.solve(1j * w * eye - as_, cs)
-        rho[idx] = np.max(np.abs(np.linalg.eigvals(gm @ gs)))
+    jw = 1j * omega[:, None, None] * np.eye(n)[None, :, :]
+    gm = np.linalg.solve(jw - am[None, :, :], np.broadcast_to(cm, (omega.size, n, n)))
+    gs = np.linalg.solve(jw - as_[None, :, :], np.broadcast_to(cs, (omega.size, n, n)))
+    rho = np.max(np.abs(np.linalg.eigvals(gm @ gs)), axis=1)
     hurwitz = bool(np.all(np.linalg.eigvals(am).real < 0)
                    and np.all(np.linalg.eigvals(as_).real < 0))
     return LoopGain(omega=omega, rho=rho, local_hurwitz=hurwitz)
