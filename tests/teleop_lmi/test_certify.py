@@ -7,14 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from teleop_core.config import TeleopConfig, load_config
 from teleop_core.errors import ConfigError
+from teleop_lmi import Certificate, certify, max_delay, sweep
 from teleop_lmi.cli import main
 from teleop_lmi.errors import LmiInputError
 from teleop_lmi.linear import linear_loop
 from teleop_lmi.sound import DecayLmi
-
-from teleop_core.config import TeleopConfig, load_config
-from teleop_lmi import Certificate, certify, max_delay, sweep
 
 
 def _at(config: TeleopConfig, delay: float) -> TeleopConfig:
@@ -146,6 +146,6 @@ def test_asymmetric_delays_use_the_round_trip(baseline: TeleopConfig) -> None:
 
 def test_equilibrium_error_is_a_config_error() -> None:
     """A configuration without an equilibrium is bad input for the launcher (ConfigError)."""
-    from teleop_lmi.errors import EquilibriumError  # noqa: PLC0415
+    from teleop_lmi.errors import EquilibriumError
 
     assert issubclass(EquilibriumError, ConfigError)

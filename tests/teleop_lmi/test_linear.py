@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from teleop_core.arm import FoldedArm
+from teleop_core.config import TeleopConfig
 from teleop_core.sim import simulate
 from teleop_lmi.linear import finite_difference_matrices, linear_loop, solve_equilibrium
 from teleop_lmi.simcheck import equilibrium_config
 from teleop_lmi.spectrum import rightmost_roots
-
-from teleop_core.config import TeleopConfig
 
 
 def test_equilibrium_solves_the_static_equations(preset_config: TeleopConfig) -> None:
@@ -72,7 +72,7 @@ def test_equilibrium_matches_a_long_simulation(baseline: TeleopConfig) -> None:
     """
     cfg = equilibrium_config(baseline, duration=30.0)
     q0 = cfg.master.q0
-    from dataclasses import replace  # noqa: PLC0415
+    from dataclasses import replace
 
     start = replace(cfg, master=replace(cfg.master, q0=(q0[0] + 0.02, q0[1] - 0.02)))
     res = simulate(start)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from teleop_lmi.paper import paper_condition, theta_blocks, witness
 
 from teleop_core.config import TeleopConfig
+from teleop_lmi.paper import paper_condition, theta_blocks, witness
 
 
 def _spd(rng: np.random.Generator, scale: float) -> np.ndarray:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from teleop_lmi.linear import linear_loop
-from teleop_lmi.simcheck import linear_response, simulated_decay
 
 from teleop_core.config import TeleopConfig
+from teleop_lmi.linear import linear_loop
+from teleop_lmi.simcheck import linear_response, simulated_decay
 
 
 def test_linear_response_decays_at_the_exact_rate(baseline: TeleopConfig) -> None:

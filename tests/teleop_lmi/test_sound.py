@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from numpy.polynomial import legendre
+
+from teleop_core.config import TeleopConfig
 from teleop_lmi.certify import exact_decay_rate, lmi_decay_rate
 from teleop_lmi.errors import LmiInputError
 from teleop_lmi.linear import linear_loop
 from teleop_lmi.sound import DecayLmi, gamma_rows, lmi_blocks, realize
 from teleop_lmi.spectrum import rightmost_roots
-
-from teleop_core.config import TeleopConfig
 
 
 def _ell(k: int, theta: np.ndarray, h: float) -> np.ndarray:
@@ -67,7 +67,7 @@ def test_certificate_reverified_in_numpy(baseline: TeleopConfig) -> None:
     assert res.status == 'optimal'
     assert res.verified_max_eig is not None
     assert res.verified_max_eig < 0.0
-    from teleop_lmi.sound import _delay_problem  # noqa: PLC0415
+    from teleop_lmi.sound import _delay_problem
 
     real = realize(0.2 * a, 0.2 * b)
     _, _, var = _delay_problem(8, real.c.shape[0], lmi.order)

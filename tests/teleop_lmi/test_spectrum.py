@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 from scipy.special import lambertw
+
+from teleop_core.config import TeleopConfig
 from teleop_lmi.errors import LmiInputError
 from teleop_lmi.linear import linear_loop
 from teleop_lmi.spectrum import chebyshev, loop_gain, newton_root, rightmost_roots
-
-from teleop_core.config import TeleopConfig
 
 
 def _scalar(a: float, t: float) -> float:

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import optimize
-from teleop_core.arm import FoldedArm
 
+from teleop_core.arm import FoldedArm
 from teleop_core.config import SideConfig, TeleopConfig
 from teleop_lmi.errors import EquilibriumError, LmiInputError
 

@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 from scipy import linalg
-from teleop_core.sim import simulate
 
 from teleop_core.config import TeleopConfig
+from teleop_core.sim import simulate
 from teleop_lmi.certify import exact_decay_rate
 from teleop_lmi.linear import LinearLoop, linear_loop, solve_equilibrium
 
