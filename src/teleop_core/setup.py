@@ -25,6 +25,7 @@ setup(
     entry_points={
         'console_scripts': [
             'teleop-sim = teleop_core.cli.sim:main',
+            'teleop-report = teleop_core.cli.report:main',
         ],
     },
 )

@@ -1,95 +1,115 @@
-"""The paper's figures from run logs (fig:tracking, fig:params, fig:cont, fig:gainstudy)."""
+"""The paper's figures (fig:tracking, fig:params, fig:cont, fig:gainstudy) from run signals.
+
+The figures take plain arrays (:class:`RunSignals`), so an offline run and a recorded bag are
+drawn by the same code.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt
+from matplotlib.figure import Figure
 
-from teleop_core.sim import SimResult
-
-__all__ = ['plot_gain_study', 'plot_run']
-
-
-def _title(result: SimResult) -> str:
-    c = result.config
-    return (f'gains {c.gains} (k={c.controller.k:g}, a={c.controller.a:g}), '
-            f'T_m={c.forward_delay:g} s, T_s={c.backward_delay:g} s, anchor {c.anchor_mode}')
+__all__ = ['RunSignals', 'gain_study_figure', 'plot_gain_study', 'plot_run', 'run_figures']
 
 
-def plot_run(result: SimResult, out_dir: str | Path) -> list[Path]:
-    """Write tracking.png, estimates.png and torques.png; return their paths."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    m, s = result.master, result.slave
-    t = m.t
-    paths = []
+@dataclass(frozen=True)
+class RunSignals:
+    """What the figures need from one run; times in s from the start of the run."""
+
+    title: str
+    label: str
+    t: np.ndarray
+    q_master: np.ndarray
+    q_slave: np.ndarray
+    tau_master: np.ndarray
+    tau_slave: np.ndarray
+    estimates_master: np.ndarray
+    """(N, 3): t, theta_hat, d_hat."""
+    estimates_slave: np.ndarray
+    operator: np.ndarray
+    """(N, 2): t, f_h* along x."""
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def run_figures(run: RunSignals) -> dict[str, Figure]:
+    """The four figures of one run, by file stem (callers save and close them)."""
+    t = run.t
+    figs = {}
 
     fig, ax = plt.subplots(2, 2, figsize=(11, 6), sharex=True)
     for j in range(2):
-        ax[0, j].plot(t, m.q[:, j], label=f'q_m{j + 1}')
-        ax[0, j].plot(t, s.q[:, j], '--', label=f'q_s{j + 1}')
+        ax[0, j].plot(t, run.q_master[:, j], label=f'q_m{j + 1}')
+        ax[0, j].plot(t, run.q_slave[:, j], '--', label=f'q_s{j + 1}')
         ax[0, j].set_ylabel('rad')
         ax[0, j].legend(loc='best')
         ax[0, j].set_title(f'joint {j + 1}')
-        ax[1, j].plot(t, m.q[:, j] - s.q[:, j], color='C3')
+        ax[1, j].plot(t, run.q_master[:, j] - run.q_slave[:, j], color='C3')
         ax[1, j].set_ylabel(f'e{j + 1} = q_m{j + 1} - q_s{j + 1} (rad)')
         ax[1, j].set_xlabel('t (s)')
         ax[1, j].grid(alpha=0.3)
-    fig.suptitle('Joint tracking and synchronization error\n' + _title(result), fontsize=10)
-    fig.tight_layout()
-    paths.append(out / 'tracking.png')
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    fig.suptitle('Joint tracking and synchronization error\n' + run.title, fontsize=10)
+    figs['tracking'] = fig
 
     fig, ax = plt.subplots(1, 2, figsize=(11, 3.6), sharex=True)
-    for log, name in ((m, 'master'), (s, 'slave')):
-        ax[0].plot(t, log['theta_hat'], label=f'theta_hat ({name})')
-        ax[1].plot(t, log['d_hat'], label=f'd_hat ({name})')
+    for est, name in ((run.estimates_master, 'master'), (run.estimates_slave, 'slave')):
+        ax[0].plot(est[:, 0], est[:, 1], label=f'theta_hat ({name})')
+        ax[1].plot(est[:, 0], est[:, 2], label=f'd_hat ({name})')
     for a in ax:
         a.set_xlabel('t (s)')
         a.legend(loc='best')
         a.grid(alpha=0.3)
-    fig.suptitle('Adaptive estimates\n' + _title(result), fontsize=10)
-    fig.tight_layout()
-    paths.append(out / 'estimates.png')
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    fig.suptitle('Adaptive estimates\n' + run.title, fontsize=10)
+    figs['estimates'] = fig
 
     fig, ax = plt.subplots(2, 1, figsize=(11, 6), sharex=True)
-    for a, log, name in ((ax[0], m, 'master'), (ax[1], s, 'slave')):
-        a.plot(t, log.tau[:, 0], lw=0.6, label=f'tau_{name[0]}1')
-        a.plot(t, log.tau[:, 1], lw=0.6, label=f'tau_{name[0]}2')
+    for a, tau, name in ((ax[0], run.tau_master, 'm'), (ax[1], run.tau_slave, 's')):
+        a.plot(t, tau[:, 0], lw=0.6, label=f'tau_{name}1')
+        a.plot(t, tau[:, 1], lw=0.6, label=f'tau_{name}2')
         a.set_ylabel('N m')
         a.legend(loc='best')
         a.grid(alpha=0.3)
-    ax[0].plot(t, m['operator_force'], 'k:', lw=1, label='f_h* (N)')
-    ax[0].legend(loc='best')
     ax[1].set_xlabel('t (s)')
-    fig.suptitle('Control torques (after saturation)\n' + _title(result), fontsize=10)
-    fig.tight_layout()
-    paths.append(out / 'torques.png')
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-    return paths
+    fig.suptitle('Control torques (after saturation)\n' + run.title, fontsize=10)
+    figs['torques'] = fig
+
+    fig, ax = plt.subplots(figsize=(11, 2.8))
+    ax.step(run.operator[:, 0], run.operator[:, 1], where='post', color='k')
+    ax.set_xlabel('t (s)')
+    ax.set_ylabel('f_h* along x (N)')
+    ax.grid(alpha=0.3)
+    fig.suptitle('Operator force on the master\n' + run.title, fontsize=10)
+    figs['operator_force'] = fig
+    return figs
 
 
-def plot_gain_study(results: Sequence[SimResult], out_dir: str | Path,
-                    horizon: float = 10.0) -> Path:
-    """fig:gainstudy: joint-1 error and master joint-1 torque over the first ``horizon`` s."""
+def plot_run(run: RunSignals, out_dir: str | Path) -> list[Path]:
+    """Write tracking.png, estimates.png, torques.png and operator_force.png; return the paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    return [_save(fig, out / f'{name}.png') for name, fig in run_figures(run).items()]
+
+
+def gain_study_figure(runs: Sequence[RunSignals], horizon: float = 10.0) -> Figure:
+    """fig:gainstudy: joint-1 error and master joint-1 torque over the first ``horizon`` s."""
     fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    for r in results:
-        t = r.master.t
-        keep = t <= horizon
-        label = f'{r.config.gains} (k={r.config.controller.k:g}, a={r.config.controller.a:g})'
-        ax[0].plot(t[keep], (r.master.q[:, 0] - r.slave.q[:, 0])[keep], lw=0.9, label=label)
-        ax[1].plot(t[keep], r.master.tau[keep, 0], lw=0.6, label=label)
+    for r in runs:
+        keep = r.t <= horizon
+        ax[0].plot(r.t[keep], (r.q_master[:, 0] - r.q_slave[:, 0])[keep], lw=0.9, label=r.label)
+        ax[1].plot(r.t[keep], r.tau_master[keep, 0], lw=0.6, label=r.label)
     ax[0].set_ylabel('e1 (rad)')
     ax[1].set_ylabel('tau_m1 (N m)')
     ax[1].set_xlabel('t (s)')
@@ -97,8 +117,12 @@ def plot_gain_study(results: Sequence[SimResult], out_dir: str | Path,
         a.grid(alpha=0.3)
         a.legend(loc='best')
     fig.suptitle('Effect of the controller gains (tab:gainsets)', fontsize=10)
-    fig.tight_layout()
-    path = out / 'gain_study.png'
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
+
+
+def plot_gain_study(runs: Sequence[RunSignals], out_dir: str | Path,
+                    horizon: float = 10.0) -> Path:
+    """Write gain_study.png (see :func:`gain_study_figure`); return its path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return _save(gain_study_figure(runs, horizon), out / 'gain_study.png')

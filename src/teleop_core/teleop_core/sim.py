@@ -37,9 +37,10 @@ from teleop_core.controller import (
 )
 from teleop_core.delay import dl_due, dl_push
 from teleop_core.metrics import GainMetrics, gain_metrics
+from teleop_core.plots import RunSignals
 from teleop_core.stepper import SideStepper
 
-__all__ = ['LOG_COLUMNS', 'SideLog', 'SimResult', 'simulate']
+__all__ = ['LOG_COLUMNS', 'SideLog', 'SimResult', 'run_title', 'simulate']
 
 LOG_COLUMNS = ('t', 'q1', 'q2', 'qd1', 'qd2', 'tau1', 'tau2', 'r1', 'r2', 'e1', 'e2',
                'theta_hat', 'd_hat', 'sigma_sq', 'saturated', 'operator_force')
@@ -137,6 +138,28 @@ class SimResult:
     master: SideLog
     slave: SideLog
     metrics: GainMetrics
+
+    def signals(self) -> RunSignals:
+        """The run as the figures take it."""
+        c = self.config
+        m, s = self.master, self.slave
+        return RunSignals(
+            title=run_title(c.gains, c.controller.k, c.controller.a, c.forward_delay,
+                            c.backward_delay, f'anchor {c.anchor_mode}, offline'),
+            label=f'{c.gains} (k={c.controller.k:g}, a={c.controller.a:g})',
+            t=m.t, q_master=m.q, q_slave=s.q, tau_master=m.tau, tau_slave=s.tau,
+            estimates_master=np.column_stack([m.t, m['theta_hat'], m['d_hat']]),
+            estimates_slave=np.column_stack([s.t, s['theta_hat'], s['d_hat']]),
+            operator=np.column_stack([m.t, m['operator_force']]))
+
+
+def run_title(gains: str, k: float | None, a: float | None, t_m: float | None,
+              t_s: float | None, extra: str = '') -> str:
+    """Figure title naming the run's configuration."""
+    def num(x: float | None, unit: str = '') -> str:
+        return '?' if x is None else f'{x:g}{unit}'
+    return (f'gains {gains} (k={num(k)}, a={num(a)}), T_m={num(t_m, " s")}, '
+            f'T_s={num(t_s, " s")}' + (f', {extra}' if extra else ''))
 
 
 def _line(delay: float, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

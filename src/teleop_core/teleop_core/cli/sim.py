@@ -52,6 +52,9 @@ def _run_parser() -> argparse.ArgumentParser:
     _common(p)
     p.add_argument('--gains', choices=GAIN_PRESETS, default=None,
                    help="gain preset (tab:gainsets); default: the file's 'gains'")
+    p.add_argument('--bag', default=None, metavar='DIR',
+                   help='also write the run to a new rosbag2 (MCAP) bag in DIR, with the topics '
+                   'of a distributed run')
     return p
 
 
@@ -95,6 +98,21 @@ def _summary(config: TeleopConfig) -> dict[str, Any]:
             'duration_s': config.duration, 'anchor': config.anchor_mode}
 
 
+def sim_bag_metadata(config: TeleopConfig) -> dict[str, str]:
+    """Custom metadata of an offline run's bag (the recorder stores the same keys)."""
+    from teleop_core.runlog import (
+        CUSTOM_CERTIFIED,
+        CUSTOM_CONFIG,
+        CUSTOM_GAINS,
+        CUSTOM_SOURCE,
+    )
+    return {CUSTOM_GAINS: config.gains, CUSTOM_CONFIG: str(config.source),
+            CUSTOM_CERTIFIED: 'not checked (offline run)', CUSTOM_SOURCE: 'teleop-sim',
+            'teleop.k': f'{config.controller.k:g}', 'teleop.a': f'{config.controller.a:g}',
+            'teleop.forward_delay': f'{config.forward_delay:g}',
+            'teleop.backward_delay': f'{config.backward_delay:g}'}
+
+
 def _fmt(x: float | None, spec: str, unit: str = '') -> str:
     return 'never' if x is None else format(x, spec) + (f' {unit}' if unit else '')
 
@@ -127,13 +145,20 @@ def run(argv: Sequence[str]) -> int:
     figures: list[str] = []
     if args.out:
         from teleop_core.plots import plot_run
-        figures = [str(p) for p in plot_run(result, args.out)]
+        figures = [str(p) for p in plot_run(result.signals(), args.out)]
+    bag = None
+    if args.bag:
+        from teleop_core.bag import write_sim_bag
+        bag = str(write_sim_bag(result, args.bag, custom=sim_bag_metadata(config)))
     if args.json:
-        print(json.dumps({**_summary(config), 'metrics': metrics, 'figures': figures}))
+        print(json.dumps({**_summary(config), 'metrics': metrics, 'figures': figures,
+                          'bag': bag}))
     else:
         _print_metrics(config, metrics)
         for f in figures:
             print(f'  figure: {f}')
+        if bag:
+            print(f'  bag: {bag}')
     return 0
 
 
@@ -167,7 +192,7 @@ def study(argv: Sequence[str]) -> int:
     figure = None
     if args.out:
         from teleop_core.plots import plot_gain_study
-        figure = str(plot_gain_study(list(results.values()), args.out))
+        figure = str(plot_gain_study([r.signals() for r in results.values()], args.out))
     if args.json:
         print(json.dumps({'measured': measured, 'paper': PAPER_GAIN_TABLE,
                           'config': _summary(results['baseline'].config), 'figure': figure}))
