@@ -41,6 +41,7 @@ class Kind(str, Enum):
     INTEGER = 'integer'
     STRING = 'string'
     DOUBLE_ARRAY = 'double_array'
+    STRING_ARRAY = 'string_array'
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,15 @@ class ParamSpec:
                 raise ConfigError(
                     f"parameter '{self.name}' = {value!r} is not one of {', '.join(self.choices)}")
             return value
+        if self.kind is Kind.STRING_ARRAY:
+            if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+                raise ConfigError(f"parameter '{self.name}' must be a list of strings, "
+                                  f'got {value!r}')
+            if self.length is not None and len(value) != self.length:
+                raise ConfigError(
+                    f"parameter '{self.name}' must have exactly {self.length} elements, "
+                    f'got {len(value)}: {list(value)!r}')
+            return list(value)
         if self.kind is Kind.INTEGER:
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ConfigError(f"parameter '{self.name}' must be an integer, got {value!r}")

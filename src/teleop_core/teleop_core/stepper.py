@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from teleop_core._jit import njit
-from teleop_core.arm import FoldedArm, rk4_step
+from teleop_core.arm import P_FX, P_FY, FoldedArm, rk4_step
 from teleop_core.config import Side, TeleopConfig
 from teleop_core.controller import (
     O_SIZE,
@@ -30,7 +30,7 @@ from teleop_core.controller import (
 )
 from teleop_core.validate import vec2
 
-__all__ = ['SideStepper', 'side_advance', 'side_step']
+__all__ = ['ArmStepper', 'SideStepper', 'side_advance', 'side_step']
 
 
 @njit
@@ -57,14 +57,18 @@ class SideStepper:
 
     :param config: the validated scenario.
     :param side: which side this is; selects the arm, the impedance and the operator input.
+    :param builtin_operator: apply the configured operator profile inside the arm model (the
+        offline simulator); ``False`` leaves the operator force to :meth:`set_external_force`
+        (a node that receives it as a message).
     """
 
-    def __init__(self, config: TeleopConfig, side: Side | str):
+    def __init__(self, config: TeleopConfig, side: Side | str, *, builtin_operator: bool = True):
         self.side = Side(side)
         self.config = config
         sc = config.side(self.side)
         op = config.operator
-        times, forces = (op.switch_times, op.forces) if self.side is Side.MASTER else ((), ())
+        builtin = builtin_operator and self.side is Side.MASTER
+        times, forces = (op.switch_times, op.forces) if builtin else ((), ())
         self.arm = FoldedArm(sc, operator_times=times, operator_forces=forces)
         self.controller = AdaptiveController(config.controller, config.rbf)
         self.h_ns = round(config.dt * 1e9)
@@ -75,6 +79,18 @@ class SideStepper:
         # History before t = 0: the remote side's initial state, at rest.
         s[S_QR:S_QR + 2] = config.side(self.side.remote).q0
         self.out = np.zeros(O_SIZE)
+        self._base_force = (float(sc.external_force[0]), float(sc.external_force[1]))
+
+    def set_external_force(self, fx: float, fy: float) -> None:
+        """Set the task-space force on the end effector on top of the configured constant one.
+
+        Held until the next call (the operator force received as a message).
+
+        :raises SampleError: a non-finite component.
+        """
+        f = vec2((fx, fy), 'external force')
+        self.arm.params[P_FX] = self._base_force[0] + f[0]
+        self.arm.params[P_FY] = self._base_force[1] + f[1]
 
     @property
     def state(self) -> np.ndarray:
@@ -122,6 +138,26 @@ class SideStepper:
         """Advance one step."""
         self.advance(1)
 
+    def control(self, q: object, qd: object, n: int = 1) -> np.ndarray:
+        """Driver mode: run the controller once on a measured arm state, without the arm model.
+
+        The measured ``q``, ``qd`` replace the local state; the controller runs at the current
+        time with a period of ``n`` steps (the estimates advance over ``n * dt``), then the time
+        advances by ``n`` steps. Returns the saturated torque to send to the arm.
+
+        :raises SampleError: malformed or non-finite measurement.
+        :raises ValueError: ``n < 1``.
+        """
+        if n < 1:
+            raise ValueError(f'n must be >= 1, got {n}')
+        s = self.state
+        s[S_Q:S_Q + 2] = vec2(q, 'measured q')
+        s[S_QD:S_QD + 2] = vec2(qd, 'measured qd')
+        side_control(self.controller.vector, self.controller.centers, s, self.t,
+                     n * self.h_ns * 1e-9, self.out)
+        self.k += n
+        return self.torque
+
     def advance(self, n: int) -> None:
         """Advance ``n`` steps with the current remote sample held."""
         if n < 0:
@@ -130,3 +166,55 @@ class SideStepper:
         side_advance(a.params, self.controller.vector, self.controller.centers, a.op_times,
                      a.op_forces, self.state, self.k, n, self.h_ns, self.out)
         self.k += n
+
+
+class ArmStepper:
+    """One side's arm model alone (no controller), stepping at ``config.dt`` with a held torque.
+
+    This is the simulated hardware behind a ros2_control-like topic interface: a torque command is
+    held until the next one, and the operator (master) or environment force comes from
+    :meth:`set_external_force`.
+
+    :param config: the validated scenario.
+    :param side: which arm (geometry, impedance, friction, initial state).
+    """
+
+    def __init__(self, config: TeleopConfig, side: Side | str):
+        self.side = Side(side)
+        sc = config.side(self.side)
+        self.arm = FoldedArm(sc)
+        self.h_ns = round(config.dt * 1e9)
+        self.k = 0
+        self.x = np.array([sc.q0[0], sc.q0[1], sc.qd0[0], sc.qd0[1]], dtype=np.float64)
+        self.tau = np.zeros(2)
+        self._no_op = np.zeros(0)
+        self._base_force = (float(sc.external_force[0]), float(sc.external_force[1]))
+
+    @property
+    def t_ns(self) -> int:
+        """Current time, ns."""
+        return self.k * self.h_ns
+
+    def command(self, tau: object) -> None:
+        """Hold a new torque command.
+
+        :raises SampleError: malformed or non-finite command.
+        """
+        self.tau = vec2(tau, 'torque command')
+
+    def set_external_force(self, fx: float, fy: float) -> None:
+        """Task-space force on the end effector on top of the configured constant one.
+
+        :raises SampleError: a non-finite component.
+        """
+        f = vec2((fx, fy), 'external force')
+        self.arm.params[P_FX] = self._base_force[0] + f[0]
+        self.arm.params[P_FY] = self._base_force[1] + f[1]
+
+    def advance(self, n: int) -> None:
+        """Integrate ``n`` RK4 steps with the held torque."""
+        h = self.h_ns * 1e-9
+        p = self.arm.params
+        for _ in range(n):
+            rk4_step(p, self.x, self.tau, self.k * h, h, self._no_op, self._no_op)
+            self.k += 1

@@ -1,0 +1,176 @@
+"""The delay channel: each side's joint_states delivered on the other side's remote_state.
+
+A sample stamped ``s`` on ``master/joint_states`` is published on ``slave/remote_state`` at ROS
+time ``s + T_m`` (``channel.forward_delay``), and a sample of ``slave/joint_states`` on
+``master/remote_state`` at ``s + T_s`` (``channel.backward_delay``). Messages travel as the
+serialized bytes received (raw subscriptions and raw publishing), so the header stamp is the
+original one and the receiver can measure the delay it actually got. Each line is a FIFO and a
+sample is never released before the one ahead of it, so order is preserved even while a delay
+changes.
+
+Delivery runs in a dedicated thread sleeping to the due time of the head sample, not in an
+executor timer, so its accuracy is the thread wake-up latency (tens of microseconds), not the
+timer period. The delays change at run time only through a parameter update
+(``ros2 param set /channel channel.forward_delay 0.2``), which is validated and logged.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import deque
+from collections.abc import Sequence
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rcl_interfaces.msg import SetParametersResult
+from sensor_msgs.msg import JointState
+from teleop_core.params import SCHEMA
+
+from teleop_channel.node_params import channel_params
+from teleop_channel.ros_params import declare_node_params, declare_scenario, validate_updates
+from teleop_channel.runner import run_node
+from teleop_channel.wire import CpuClock, header_stamp_ns, make_qos, summary, write_stats
+
+__all__ = ['DELAY_PARAMS', 'ChannelNode', 'DelayLine', 'main']
+
+DELAY_PARAMS = ('channel.forward_delay', 'channel.backward_delay')
+
+
+class DelayLine:
+    """FIFO of (stamp, bytes) released at stamp + delay, with delivery-error statistics."""
+
+    def __init__(self, name: str, delay_ns: int, capacity: int = 1 << 20):
+        self.name = name
+        self.delay_ns = delay_ns
+        self.queue: deque[tuple[int, bytes]] = deque()
+        self.received = 0
+        self.delivered = 0
+        self.max_queue = 0
+        self._err = np.zeros(capacity, dtype=np.int64)
+
+    def due(self) -> int | None:
+        """ROS time at which the head sample is due, or None when empty."""
+        if not self.queue:
+            return None
+        return self.queue[0][0] + self.delay_ns
+
+    def record(self, error_ns: int) -> None:
+        """Account one delivery ``error_ns`` late."""
+        if self.delivered < self._err.size:
+            self._err[self.delivered] = error_ns
+        self.delivered += 1
+
+    def to_dict(self) -> dict[str, object]:
+        """Counts and the delivery error (publish time - due time) in ms."""
+        err = self._err[:min(self.delivered, self._err.size)] * 1e-6
+        return {'received': self.received, 'delivered': self.delivered,
+                'pending': len(self.queue), 'max_queue': self.max_queue,
+                'delay_ms': self.delay_ns * 1e-6, 'delivery_error_ms': summary(err)}
+
+
+class ChannelNode(Node):
+    """Constant-delay channel between the two sides; see the module docstring."""
+
+    def __init__(self, **kwargs: object):
+        super().__init__('channel', **kwargs)  # type: ignore[arg-type]
+        config = declare_scenario(self, writable=DELAY_PARAMS)
+        p = declare_node_params(self, channel_params())
+        self._cpu = CpuClock()
+        qos = make_qos(p['qos.reliability'], p['qos.depth'])
+        self._cond = threading.Condition()
+        self._running = True
+        self.forward = DelayLine('forward', round(config.forward_delay * 1e9))
+        self.backward = DelayLine('backward', round(config.backward_delay * 1e9))
+        self._pub_fwd = self.create_publisher(JointState, str(p['topics.to_slave']), qos)
+        self._pub_bwd = self.create_publisher(JointState, str(p['topics.to_master']), qos)
+        self._lines = ((self.forward, self._pub_fwd), (self.backward, self._pub_bwd))
+        self.create_subscription(JointState, str(p['topics.master_state']),
+                                 lambda data: self._push(self.forward, data), qos, raw=True)
+        self.create_subscription(JointState, str(p['topics.slave_state']),
+                                 lambda data: self._push(self.backward, data), qos, raw=True)
+        self._specs = {n: SCHEMA[n] for n in DELAY_PARAMS}
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self._thread = threading.Thread(target=self._deliver, name='channel-delivery',
+                                        daemon=True)
+        self._thread.start()
+        self.get_logger().info(
+            f'channel: forward T_m = {config.forward_delay * 1e3:g} ms '
+            f"({p['topics.master_state']} -> {p['topics.to_slave']}), backward T_s = "
+            f"{config.backward_delay * 1e3:g} ms ({p['topics.slave_state']} -> "
+            f"{p['topics.to_master']})")
+
+    def _now(self) -> int:
+        return int(self.get_clock().now().nanoseconds)
+
+    def _push(self, line: DelayLine, data: bytes) -> None:
+        stamp = header_stamp_ns(data)
+        with self._cond:
+            line.queue.append((stamp, data))
+            line.received += 1
+            line.max_queue = max(line.max_queue, len(line.queue))
+            if len(line.queue) == 1:
+                self._cond.notify()
+
+    def _deliver(self) -> None:
+        while True:
+            with self._cond:
+                if not self._running:
+                    return
+                dues = [(d, i) for i, (line, _) in enumerate(self._lines)
+                        if (d := line.due()) is not None]
+                if not dues:
+                    self._cond.wait(0.05)
+                    continue
+                due, idx = min(dues)
+                wait = (due - self._now()) * 1e-9
+                if wait > 0:
+                    self._cond.wait(min(wait, 0.05))
+                    continue
+                line, pub = self._lines[idx]
+                _, data = line.queue.popleft()
+            pub.publish(data)
+            line.record(self._now() - due)
+
+    def _validate(self, parameters: Sequence[Parameter]) -> SetParametersResult:
+        return validate_updates(parameters, self._specs)
+
+    def _apply(self, parameters: Sequence[Parameter]) -> None:
+        for param in parameters:
+            line = {'channel.forward_delay': self.forward,
+                    'channel.backward_delay': self.backward}.get(param.name)
+            if line is None:
+                continue
+            new_ns = round(float(param.value) * 1e9)
+            with self._cond:
+                old_ns, line.delay_ns = line.delay_ns, new_ns
+                self._cond.notify()
+            self.get_logger().warning(
+                f'parameter update: {param.name} changed from {old_ns * 1e-9:g} s to '
+                f'{new_ns * 1e-9:g} s ({line.name} line, {len(line.queue)} samples in flight)')
+
+    def stats(self) -> dict[str, object]:
+        """Per-line counts and delivery errors, CPU share."""
+        return {'node': 'channel', 'forward': self.forward.to_dict(),
+                'backward': self.backward.to_dict(), 'cpu': self._cpu.to_dict()}
+
+    def close(self) -> None:
+        """Stop the delivery thread and write the statistics file."""
+        with self._cond:
+            self._running = False
+            self._cond.notify()
+        self._thread.join(timeout=2.0)
+        write_stats(str(self.get_parameter('stats_file').value), self.stats())
+        f, b = self.forward, self.backward
+        print(f'[channel] forward {f.received} in / {f.delivered} out, backward {b.received} in '
+              f'/ {b.delivered} out', flush=True)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``ros2 run teleop_channel channel``."""
+    return run_node(ChannelNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,167 @@
+"""Node-only parameters of the teleop nodes, declared with the same :class:`ParamSpec` as the
+shared scenario (``teleop_core.params.SCHEMA``).
+
+The shared scenario values come from the ``/**`` section of ``config/teleop.yaml``; the values
+here are per node (``/master``, ``/channel``, ...) and have defaults, so a node runs without a
+section of its own. Topic defaults are relative names under ``master/`` and ``slave/``.
+This module does not import rclpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from teleop_core.config import Side
+from teleop_core.params import Kind, ParamSpec, ParamValue
+
+__all__ = [
+    'ARM_MODES',
+    'RELIABILITIES',
+    'NodeParam',
+    'arm_sim_params',
+    'channel_params',
+    'operator_params',
+    'recorder_params',
+    'side_params',
+]
+
+ARM_MODES = ('sim', 'driver')
+RELIABILITIES = ('reliable', 'best_effort')
+
+_D, _I, _S = Kind.DOUBLE, Kind.INTEGER, Kind.STRING
+
+
+@dataclass(frozen=True)
+class NodeParam:
+    """A node-only parameter: its spec, its default and whether it may change at run time."""
+
+    spec: ParamSpec
+    default: ParamValue
+    read_only: bool = True
+
+
+def _start() -> NodeParam:
+    return NodeParam(ParamSpec(
+        'start_time_ns', _I, 'ROS time of the scenario start t = 0 (all nodes of a run share it); '
+        '0 = the moment the node starts', 'ns', low=0, high=2**63 - 1), 0)
+
+
+def _qos(prefix: str = 'qos') -> list[NodeParam]:
+    return [
+        NodeParam(ParamSpec(f'{prefix}.reliability', _S, 'QoS reliability of the data topics',
+                            choices=RELIABILITIES), 'reliable'),
+        NodeParam(ParamSpec(f'{prefix}.depth', _I, 'QoS history depth (keep last) of the data '
+                            'topics', 'messages', low=1, high=100000), 1000),
+    ]
+
+
+def _stats() -> NodeParam:
+    return NodeParam(ParamSpec('stats_file', _S, 'JSON file written at shutdown with the '
+                               "achieved rates, CPU time and link statistics; '' = none"), '')
+
+
+def _topic(name: str, description: str, default: str) -> NodeParam:
+    return NodeParam(ParamSpec(f'topics.{name}', _S, description), default)
+
+
+def side_params(side: Side) -> list[NodeParam]:
+    """Parameters of the side node of ``side`` (``master`` or ``slave``)."""
+    s = side.value
+    params = [
+        NodeParam(ParamSpec('arm', _S, "arm backend: 'sim' (the built-in arm model in this "
+                            "process) or 'driver' (an external arm over the ros2_control topic "
+                            'interface)', choices=ARM_MODES), 'sim'),
+        _start(),
+        NodeParam(ParamSpec('loop_rate', _D, 'rate of the catch-up timer that advances the '
+                            'stepper by the steps the clock says are due (the arm and controller '
+                            'still step at timing.dt)', 'Hz', low=1.0, high=100000.0), 1000.0),
+        NodeParam(ParamSpec('controller_state_rate', _D, 'rate of controller_state; rounded to '
+                            'a whole number of joint_states periods', 'Hz', low=0.0,
+                            low_open=True, high=100000.0), 100.0),
+        _topic('joint_states', 'arm state (published in sim mode, subscribed in driver mode)',
+               f'{s}/joint_states'),
+        _topic('remote_state', 'delayed state of the other side, from the channel',
+               f'{s}/remote_state'),
+        _topic('controller_state', 'controller state, Float64MultiArray (layout in the README)',
+               f'{s}/controller_state'),
+        _topic('command', 'effort command to the arm driver (driver mode)',
+               f'{s}/effort_controller/commands'),
+        *_qos(),
+        _stats(),
+    ]
+    if side is Side.MASTER:
+        params.append(_topic('operator_force', 'operator force on the master end effector '
+                             '(sim mode)', 'master/operator_force'))
+    return params
+
+
+def arm_sim_params(side: Side) -> list[NodeParam]:
+    """Parameters of the stand-alone simulated arm of ``side``."""
+    s = side.value
+    params = [
+        _start(),
+        NodeParam(ParamSpec('loop_rate', _D, 'rate of the catch-up timer integrating the arm at '
+                            'timing.dt', 'Hz', low=1.0, high=100000.0), 1000.0),
+        NodeParam(ParamSpec('command_latency', _D, 'extra latency added to every received '
+                            'command before it acts (to measure the stability margin)', 's',
+                            low=0.0, high=1.0), 0.0),
+        _topic('joint_states', 'arm state published at timing.publish_rate', f'{s}/joint_states'),
+        _topic('command', 'effort command, std_msgs/Float64MultiArray [tau1, tau2]',
+               f'{s}/effort_controller/commands'),
+        *_qos(),
+        _stats(),
+    ]
+    if side is Side.MASTER:
+        params.append(_topic('operator_force', 'operator force on the end effector',
+                             'master/operator_force'))
+    return params
+
+
+def channel_params() -> list[NodeParam]:
+    """Parameters of the delay channel (the delays are the shared channel.* values)."""
+    return [
+        _topic('master_state', 'master joint_states (input of the forward line)',
+               'master/joint_states'),
+        _topic('slave_state', 'slave joint_states (input of the backward line)',
+               'slave/joint_states'),
+        _topic('to_slave', 'forward line output, delayed by channel.forward_delay',
+               'slave/remote_state'),
+        _topic('to_master', 'backward line output, delayed by channel.backward_delay',
+               'master/remote_state'),
+        *_qos(),
+        _stats(),
+    ]
+
+
+def operator_params() -> list[NodeParam]:
+    """Parameters of the operator node (the profile is the shared operator.* values)."""
+    return [
+        _start(),
+        NodeParam(ParamSpec('publish_rate', _D, 'rate of operator_force', 'Hz', low=0.0,
+                            low_open=True, high=100000.0), 200.0),
+        NodeParam(ParamSpec('frame_id', _S, 'frame of the wrench (task space of the master)'),
+                  'master_base'),
+        _topic('operator_force', 'operator force, geometry_msgs/WrenchStamped',
+               'master/operator_force'),
+        *_qos(),
+    ]
+
+
+def recorder_params() -> list[NodeParam]:
+    """Parameters of the bag recorder."""
+    return [
+        NodeParam(ParamSpec('bag', _S, 'directory of the new bag (must not exist)'), ''),
+        NodeParam(ParamSpec('topics', Kind.STRING_ARRAY, 'topics to record'), [
+            'master/joint_states', 'slave/joint_states', 'master/remote_state',
+            'slave/remote_state', 'master/controller_state', 'slave/controller_state',
+            'master/operator_force']),
+        NodeParam(ParamSpec('types', Kind.STRING_ARRAY, 'message type of each topic, same order '
+                            "('pkg/msg/Type')"), [
+            'sensor_msgs/msg/JointState', 'sensor_msgs/msg/JointState',
+            'sensor_msgs/msg/JointState', 'sensor_msgs/msg/JointState',
+            'std_msgs/msg/Float64MultiArray', 'std_msgs/msg/Float64MultiArray',
+            'geometry_msgs/msg/WrenchStamped']),
+        NodeParam(ParamSpec('custom_data', Kind.STRING_ARRAY, "entries 'key=value' stored in "
+                            "the bag metadata's custom_data"), ['']),
+        *_qos(),
+    ]

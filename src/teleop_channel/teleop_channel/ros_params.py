@@ -1,0 +1,117 @@
+"""Declaring the parameter schema on an rclpy node.
+
+Every shared scenario parameter of ``teleop_core.params.SCHEMA`` and every node-only parameter of
+:mod:`teleop_channel.node_params` becomes a ROS parameter with a ``ParameterDescriptor`` (its
+description, unit and range, and a ``FloatingPointRange``/``IntegerRange`` when the range is closed
+and finite). Values are checked again with :meth:`ParamSpec.check`, which also handles the open
+bounds a ROS range cannot express.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from teleop_core.config import TeleopConfig, build_config
+from teleop_core.errors import ConfigError
+from teleop_core.params import SCHEMA, Kind, ParamSpec, ParamValue
+
+from teleop_channel.errors import NodeConfigError
+from teleop_channel.node_params import NodeParam
+
+__all__ = ['declare_node_params', 'declare_scenario', 'descriptor', 'validate_updates']
+
+_ROS_TYPE = {
+    Kind.DOUBLE: (ParameterType.PARAMETER_DOUBLE, Parameter.Type.DOUBLE),
+    Kind.INTEGER: (ParameterType.PARAMETER_INTEGER, Parameter.Type.INTEGER),
+    Kind.STRING: (ParameterType.PARAMETER_STRING, Parameter.Type.STRING),
+    Kind.DOUBLE_ARRAY: (ParameterType.PARAMETER_DOUBLE_ARRAY, Parameter.Type.DOUBLE_ARRAY),
+    Kind.STRING_ARRAY: (ParameterType.PARAMETER_STRING_ARRAY, Parameter.Type.STRING_ARRAY),
+}
+
+
+def descriptor(spec: ParamSpec, *, read_only: bool = True) -> ParameterDescriptor:
+    """The ROS descriptor of ``spec``: type, description with unit and range, closed range."""
+    text = spec.description
+    if spec.unit:
+        text += f' [{spec.unit}]'
+    if spec.low is not None or spec.high is not None:
+        text += f'; range {spec.bounds_text()}'
+    if spec.choices:
+        text += f"; one of {', '.join(spec.choices)}"
+    d = ParameterDescriptor(name=spec.name, type=_ROS_TYPE[spec.kind][0], description=text,
+                            read_only=read_only)
+    closed = (spec.low is not None and spec.high is not None
+              and not spec.low_open and not spec.high_open)
+    if closed and spec.kind is Kind.DOUBLE:
+        d.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+    elif closed and spec.kind is Kind.INTEGER:
+        d.integer_range = [IntegerRange(from_value=int(spec.low or 0),
+                                        to_value=int(spec.high or 0), step=0)]
+    return d
+
+
+def _value(node: Node, name: str) -> Any:
+    return node.get_parameter(name).value
+
+
+def declare_scenario(node: Node, *, writable: Iterable[str] = ()) -> TeleopConfig:
+    """Declare every shared scenario parameter on ``node`` and build the validated config.
+
+    The values come from the parameter overrides (``--params-file config/teleop.yaml``, ``-p``).
+
+    :param writable: names that may change at run time (all others are read-only).
+    :raises ConfigError: a value is missing or invalid; the message names the key.
+    """
+    writable = set(writable)
+    for name, spec in SCHEMA.items():
+        node.declare_parameter(name, _ROS_TYPE[spec.kind][1],
+                               descriptor(spec, read_only=name not in writable))
+    raw = {}
+    for name in SCHEMA:
+        value = _value(node, name)
+        if value is not None:
+            raw[name] = list(value) if isinstance(value, (list, tuple)) else value
+    return build_config(raw, source=f'parameters of node {node.get_fully_qualified_name()}')
+
+
+def declare_node_params(node: Node, params: Sequence[NodeParam]) -> dict[str, ParamValue]:
+    """Declare node-only parameters with their defaults and return their checked values.
+
+    :raises NodeConfigError: a value is invalid; the message names the key, bound and value.
+    """
+    out: dict[str, ParamValue] = {}
+    for p in params:
+        node.declare_parameter(p.spec.name, p.default, descriptor(p.spec, read_only=p.read_only))
+        value = _value(node, p.spec.name)
+        if isinstance(value, (list, tuple)):
+            value = list(value)
+        try:
+            out[p.spec.name] = p.spec.check(value)
+        except ConfigError as exc:
+            raise NodeConfigError(str(exc)) from exc
+    return out
+
+
+def validate_updates(parameters: Sequence[Parameter], specs: dict[str, ParamSpec]
+                     ) -> SetParametersResult:
+    """On-set callback body: accept only values that pass their spec, with a reason otherwise."""
+    for param in parameters:
+        spec = specs.get(param.name)
+        if spec is None:
+            continue
+        try:
+            spec.check(param.value)
+        except ConfigError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+    return SetParametersResult(successful=True)

@@ -1,0 +1,258 @@
+"""The side node: one implementation for the master and the slave.
+
+The arm and its controller step together in this process at ``timing.dt`` (PAPER_NOTES: the
+loop between an arm and its controller must never wait on DDS). A timer at ``loop_rate`` asks
+the ROS clock how many steps are due since the scenario start and advances the stepper by
+exactly that many, so jitter is caught up without drift; every callback that changes an input
+(remote sample, operator force) first catches up to its arrival time, so each input is held from
+the step at which it arrived.
+
+Backends (parameter ``arm``):
+
+* ``sim``: the built-in arm model; publishes ``<side>/joint_states`` at ``timing.publish_rate``,
+  stamped with the step time of the sample.
+* ``driver``: an external arm over the ros2_control topic interface; the controller runs once per
+  received ``<side>/joint_states`` and publishes the effort on ``<side>/effort_controller/commands``.
+
+Both publish ``<side>/controller_state`` (std_msgs/Float64MultiArray, layout
+:data:`CONTROLLER_STATE_FIELDS`) and subscribe ``<side>/remote_state``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from teleop_core.config import Side, TeleopConfig
+from teleop_core.controller import O_E, O_R, O_SAT, O_SIG2, O_TAU
+from teleop_core.stepper import SideStepper
+
+from teleop_channel.cdr import JointStateCodec, decode_joint_state
+from teleop_channel.node_params import side_params
+from teleop_channel.ros_params import declare_node_params, declare_scenario
+from teleop_channel.runner import run_node
+from teleop_channel.wire import CpuClock, RateStats, make_qos, summary, write_stats
+
+__all__ = ['CONTROLLER_STATE_FIELDS', 'SideNode', 'main', 'stamp_ns', 'to_time']
+
+CONTROLLER_STATE_FIELDS = ('t', 'r1', 'r2', 'e1', 'e2', 'theta_hat', 'd_hat', 'sigma_sq',
+                           'tau1', 'tau2', 'saturated')
+"""Layout of ``controller_state.data`` (also in ``layout.dim[0].label``)."""
+
+
+def to_time(t_ns: int) -> Time:
+    """builtin_interfaces/Time of a ROS time in ns."""
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def stamp_ns(stamp: Time) -> int:
+    """ROS time in ns of a builtin_interfaces/Time."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+class LinkStats:
+    """Delay, loss and order of the samples arriving on ``remote_state``."""
+
+    def __init__(self, expected_delay_ns: int, period_ns: int, capacity: int = 1 << 20):
+        self.expected_ns = expected_delay_ns
+        self.period_ns = period_ns
+        self._err = np.zeros(capacity, dtype=np.int64)
+        self.count = 0
+        self.lost = 0
+        self.reordered = 0
+        self.duplicates = 0
+        self._last = -1
+
+    def arrive(self, stamp: int, now: int) -> None:
+        """Account one sample stamped ``stamp`` arriving at ``now``."""
+        if self.count < self._err.size:
+            self._err[self.count] = now - stamp - self.expected_ns
+        self.count += 1
+        if self._last >= 0:
+            if stamp < self._last:
+                self.reordered += 1
+            elif stamp == self._last:
+                self.duplicates += 1
+            else:
+                self.lost += max(0, round((stamp - self._last) / self.period_ns) - 1)
+        self._last = max(self._last, stamp)
+
+    def to_dict(self) -> dict[str, object]:
+        """Counts and the delay error (measured - configured) in ms."""
+        err = self._err[:min(self.count, self._err.size)] * 1e-6
+        return {'received': self.count, 'lost': self.lost, 'reordered': self.reordered,
+                'duplicates': self.duplicates, 'expected_delay_ms': self.expected_ns * 1e-6,
+                'delay_error_ms': summary(err)}
+
+
+class SideNode(Node):
+    """Side node of ``side``; see the module docstring."""
+
+    def __init__(self, side: Side, **kwargs: object):
+        super().__init__(side.value, **kwargs)  # type: ignore[arg-type]
+        self.side = side
+        self.config = declare_scenario(self)
+        p = declare_node_params(self, side_params(side))
+        self._cpu = CpuClock()
+        self._mode = str(p['arm'])
+        now = self._now()
+        start = p['start_time_ns']
+        assert isinstance(start, int)
+        self._start_ns = start or now
+        self.stepper = SideStepper(self.config, side, builtin_operator=False)
+        self._h_ns = self.stepper.h_ns
+        self._pub_every = self.config.publish_every
+        period_ns = self._pub_every * self._h_ns
+        rate = p['controller_state_rate']
+        assert isinstance(rate, float)
+        self._cs_every = max(1, round(self.config.publish_rate / rate))
+        self._published_k = -1
+        self._samples = 0
+        qos = make_qos(p['qos.reliability'], p['qos.depth'])
+        topic = {k.removeprefix('topics.'): str(v) for k, v in p.items()
+                 if k.startswith('topics.')}
+        self._names = [f'{side.value}_joint1', f'{side.value}_joint2']
+        self._codec = JointStateCodec(self._names)
+        _warm_up(self.config, side)
+        self._cs = Float64MultiArray()
+        self._cs.layout.dim = [MultiArrayDimension(
+            label=','.join(CONTROLLER_STATE_FIELDS), size=len(CONTROLLER_STATE_FIELDS),
+            stride=len(CONTROLLER_STATE_FIELDS))]
+        self._cs_pub = self.create_publisher(Float64MultiArray, topic['controller_state'], qos)
+        self._link = LinkStats(round(self.config.delay_to(side) * 1e9), period_ns)
+        self._ticks = RateStats()
+        self._pubs = RateStats()
+        self._max_chunk = 0
+        self._max_lag_ns = 0
+        self.create_subscription(JointState, topic['remote_state'], self._on_remote, qos,
+                                 raw=True)
+        if self._mode == 'sim':
+            self._state_pub = self.create_publisher(JointState, topic['joint_states'], qos)
+            if side is Side.MASTER:
+                self.create_subscription(WrenchStamped, topic['operator_force'],
+                                         self._on_operator, qos)
+            loop = p['loop_rate']
+            assert isinstance(loop, float)
+            self._timer = self.create_timer(1.0 / loop, self._on_tick)
+        else:
+            self._cmd = Float64MultiArray()
+            self._cmd_pub = self.create_publisher(Float64MultiArray, topic['command'], qos)
+            self.create_subscription(JointState, topic['joint_states'], self._on_measured, qos,
+                                     raw=True)
+        self.get_logger().info(
+            f'{side.value} side, arm={self._mode}, step {self.config.dt * 1e3:g} ms, '
+            f'publish {self.config.publish_rate:g} Hz, gains {self.config.gains}, start in '
+            f'{(self._start_ns - now) * 1e-9:.2f} s')
+
+    def _now(self) -> int:
+        return int(self.get_clock().now().nanoseconds)
+
+    # ---- sim backend -------------------------------------------------------------------------
+    def _due(self, now: int) -> int:
+        return (now - self._start_ns) // self._h_ns
+
+    def _catch_up(self, now: int) -> None:
+        """Advance to the last step due at ``now``, publishing every sample boundary crossed."""
+        k_due = self._due(now)
+        st = self.stepper
+        if k_due < st.k:
+            return
+        self._max_chunk = max(self._max_chunk, k_due - st.k)
+        pe = self._pub_every
+        while True:
+            if st.k % pe == 0 and st.k > self._published_k:
+                self._publish_sample()
+            if st.k >= k_due:
+                break
+            st.advance(min(k_due, (st.k // pe + 1) * pe) - st.k)
+        self._max_lag_ns = max(self._max_lag_ns, now - self._start_ns - st.t_ns)
+
+    def _publish_sample(self) -> None:
+        st = self.stepper
+        s, o = st.state, st.out
+        self._state_pub.publish(self._codec.encode(
+            self._start_ns + st.t_ns, s[0], s[1], s[2], s[3], o[O_TAU], o[O_TAU + 1]))
+        self._published_k = st.k
+        self._pubs.mark(self._now())
+        self._after_sample()
+
+    def _after_sample(self) -> None:
+        self._samples += 1
+        if self._samples % self._cs_every == 0:
+            st = self.stepper
+            o = st.out
+            theta, d = st.estimates
+            self._cs.data = [max(0.0, st.t - self.config.dt), o[O_R], o[O_R + 1], o[O_E],
+                             o[O_E + 1], theta, d, o[O_SIG2], o[O_TAU], o[O_TAU + 1], o[O_SAT]]
+            self._cs_pub.publish(self._cs)
+
+    def _on_tick(self) -> None:
+        now = self._now()
+        self._ticks.mark(now)
+        self._catch_up(now)
+
+    def _on_operator(self, msg: WrenchStamped) -> None:
+        self._catch_up(self._now())
+        self.stepper.set_external_force(msg.wrench.force.x, msg.wrench.force.y)
+
+    # ---- both backends -----------------------------------------------------------------------
+    def _on_remote(self, data: bytes) -> None:
+        now = self._now()
+        stamp, q, qd, _ = decode_joint_state(data)
+        self._link.arrive(stamp, now)
+        if self._mode == 'sim':
+            self._catch_up(now)
+        self.stepper.receive(stamp - self._start_ns, q, qd)
+
+    # ---- driver backend ----------------------------------------------------------------------
+    def _on_measured(self, data: bytes) -> None:
+        stamp, q, qd, _ = decode_joint_state(data)
+        if stamp < self._start_ns:
+            return
+        self._ticks.mark(self._now())
+        n = max(1, self._due(stamp) - self.stepper.k)
+        tau = self.stepper.control(q, qd, n)
+        self._cmd.data = [float(tau[0]), float(tau[1])]
+        self._cmd_pub.publish(self._cmd)
+        self._pubs.mark(self._now())
+        self._after_sample()
+
+    # ---- shutdown ----------------------------------------------------------------------------
+    def stats(self) -> dict[str, object]:
+        """Achieved rates, CPU share and link statistics of this run."""
+        wall = max(1e-9, (self._now() - self._start_ns) * 1e-9)
+        return {
+            'node': self.side.value, 'arm': self._mode, 'steps': self.stepper.k,
+            'step_rate_hz': self.stepper.k / wall if self.stepper.k else 0.0,
+            'max_steps_per_tick': self._max_chunk, 'max_lag_ms': self._max_lag_ns * 1e-6,
+            'ticks': self._ticks.to_dict(), 'published': self._pubs.to_dict(),
+            'remote': self._link.to_dict(), 'cpu': self._cpu.to_dict(),
+        }
+
+    def close(self) -> None:
+        """Write the statistics file and log a one-line summary."""
+        stats = self.stats()
+        path = self.get_parameter('stats_file').value
+        write_stats(str(path), stats)
+        link = self._link.to_dict()
+        print(f'[{self.side.value}] steps {self.stepper.k}, remote received {link["received"]}, '
+              f'lost {link["lost"]}, reordered {link["reordered"]}', flush=True)
+
+
+def _warm_up(config: TeleopConfig, side: Side) -> None:
+    # Load the compiled kernels now (about a second from the on-disk cache) rather than in the
+    # first tick, where it would stall the loop and burst a second of samples.
+    scratch = SideStepper(config, side, builtin_operator=False)
+    scratch.receive(0, config.side(side.remote).q0, (0.0, 0.0))
+    scratch.advance(2)
+    scratch.control(config.side(side).q0, (0.0, 0.0), 1)
+
+
+def main(args: Sequence[str] | None = None, side: Side = Side.MASTER) -> int:
+    """Entry point body shared by ``master`` and ``slave``."""
+    return run_node(lambda: SideNode(side), args)

@@ -1,0 +1,109 @@
+"""Small ROS helpers shared by the nodes: QoS from parameters, CDR header stamps, run statistics.
+
+The CDR helpers read the ``std_msgs/Header`` stamp that opens a serialized message (JointState,
+WrenchStamped) so that the channel and the recorder can handle the bytes as received, without a
+decode/encode round trip.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from teleop_channel.errors import NodeConfigError
+
+__all__ = ['CpuClock', 'RateStats', 'header_stamp_ns', 'make_qos', 'summary', 'write_stats']
+
+_LE = struct.Struct('<iI')
+_BE = struct.Struct('>iI')
+
+
+def make_qos(reliability: object, depth: object) -> QoSProfile:
+    """Keep-last profile of ``depth`` with the given reliability ('reliable' or 'best_effort')."""
+    if not isinstance(depth, int) or isinstance(depth, bool):
+        raise NodeConfigError(f"qos.depth must be an integer, got {depth!r}")
+    rel = {'reliable': ReliabilityPolicy.RELIABLE,
+           'best_effort': ReliabilityPolicy.BEST_EFFORT}.get(str(reliability))
+    if rel is None:
+        raise NodeConfigError(f"qos.reliability must be 'reliable' or 'best_effort', "
+                              f'got {reliability!r}')
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=rel)
+
+
+def header_stamp_ns(data: bytes) -> int:
+    """Header stamp (ns) of a serialized message whose first field is a ``std_msgs/Header``.
+
+    :raises ValueError: too short, or an unknown CDR encapsulation.
+    """
+    if len(data) < 12:
+        raise ValueError(f'serialized message too short for a header: {len(data)} bytes')
+    kind = data[1]
+    if kind in (0x01, 0x03):
+        sec, nsec = _LE.unpack_from(data, 4)
+    elif kind in (0x00, 0x02):
+        sec, nsec = _BE.unpack_from(data, 4)
+    else:
+        raise ValueError(f'unknown CDR encapsulation 0x{data[0]:02x}{data[1]:02x}')
+    return int(sec) * 1_000_000_000 + int(nsec)
+
+
+def summary(values: np.ndarray) -> dict[str, float]:
+    """Median, p99, max of |values| and the mean (empty: all zero)."""
+    if values.size == 0:
+        return {'count': 0, 'median': 0.0, 'p99': 0.0, 'max': 0.0, 'mean': 0.0}
+    a = np.abs(values)
+    return {'count': int(values.size), 'median': float(np.median(a)),
+            'p99': float(np.percentile(a, 99)), 'max': float(a.max()),
+            'mean': float(np.mean(values))}
+
+
+class RateStats:
+    """Counts events and the intervals between them in a preallocated buffer."""
+
+    def __init__(self, capacity: int = 1 << 20):
+        self._stamps = np.zeros(capacity, dtype=np.int64)
+        self.count = 0
+
+    def mark(self, t_ns: int) -> None:
+        """Record one event at ``t_ns``."""
+        if self.count < self._stamps.size:
+            self._stamps[self.count] = t_ns
+        self.count += 1
+
+    def to_dict(self) -> dict[str, Any]:
+        """Count, mean rate and interval statistics (ms)."""
+        n = min(self.count, self._stamps.size)
+        s = self._stamps[:n]
+        if n < 2:
+            return {'count': self.count, 'rate_hz': 0.0}
+        d = np.diff(s) * 1e-6
+        span = (s[-1] - s[0]) * 1e-9
+        return {'count': self.count, 'rate_hz': float((n - 1) / span) if span > 0 else 0.0,
+                'interval_ms': {'median': float(np.median(d)),
+                                'p99': float(np.percentile(d, 99)), 'max': float(d.max())}}
+
+
+class CpuClock:
+    """Process CPU time and wall time since construction."""
+
+    def __init__(self) -> None:
+        self.cpu0 = time.process_time()
+        self.wall0 = time.monotonic()
+
+    def to_dict(self) -> dict[str, float]:
+        """CPU seconds, wall seconds and their ratio (share of one core)."""
+        cpu = time.process_time() - self.cpu0
+        wall = time.monotonic() - self.wall0
+        return {'cpu_s': cpu, 'wall_s': wall, 'cpu_share': cpu / wall if wall > 0 else 0.0}
+
+
+def write_stats(path: str, stats: dict[str, Any]) -> None:
+    """Write ``stats`` as JSON to ``path`` (nothing when ``path`` is empty)."""
+    if path:
+        Path(path).write_text(json.dumps(stats, indent=2, sort_keys=True), encoding='utf-8')

@@ -1,0 +1,19 @@
+"""Entry point ``ros2 run teleop_master master``: the master side node (teleop_channel.side_node)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from teleop_channel import side_node
+from teleop_core.config import Side
+
+__all__ = ['main']
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the master side node until SIGINT/SIGTERM."""
+    return side_node.main(args, side=Side.MASTER)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
