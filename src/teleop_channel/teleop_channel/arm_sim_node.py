@@ -24,9 +24,9 @@ from teleop_core.stepper import ArmStepper
 
 from teleop_channel.cdr import JointStateCodec
 from teleop_channel.node_params import arm_sim_params
-from teleop_channel.ros_params import declare_node_params, declare_scenario
+from teleop_channel.ros_params import StartTime, declare_node_params, declare_scenario
 from teleop_channel.runner import run_node
-from teleop_channel.wire import CpuClock, RateStats, make_qos, write_stats
+from teleop_channel.wire import ros_clock_ns, CpuClock, RateStats, make_qos, write_stats
 
 __all__ = ['ArmSimNode', 'main']
 
@@ -40,9 +40,10 @@ class ArmSimNode(Node):
         self.config = declare_scenario(self)
         p = declare_node_params(self, arm_sim_params(side))
         self._cpu = CpuClock()
+        self._now = ros_clock_ns(self)
         start = p['start_time_ns']
         assert isinstance(start, int)
-        self._start_ns = start or int(self.get_clock().now().nanoseconds)
+        self._start = StartTime(self, start)
         latency = p['command_latency']
         assert isinstance(latency, float)
         self._latency_ns = round(latency * 1e9)
@@ -69,17 +70,14 @@ class ArmSimNode(Node):
         self.create_timer(1.0 / loop, self._on_tick)
         self.get_logger().info(f'{side.value} arm simulator, command latency {latency * 1e3:g} ms')
 
-    def _now(self) -> int:
-        return int(self.get_clock().now().nanoseconds)
-
     def _catch_up(self, now: int) -> None:
-        k_due = (now - self._start_ns) // self._h_ns
+        k_due = (now - self._start.ns) // self._h_ns
         arm = self.arm
         if k_due < arm.k:
             return
         pe = self._pub_every
         while True:
-            while self._pending and self._pending[0][0] <= self._start_ns + arm.t_ns:
+            while self._pending and self._pending[0][0] <= self._start.ns + arm.t_ns:
                 arm.command(self._pending.popleft()[1])
             if arm.k % pe == 0 and arm.k > self._published_k:
                 self._publish()
@@ -87,13 +85,13 @@ class ArmSimNode(Node):
                 break
             target = min(k_due, (arm.k // pe + 1) * pe)
             if self._pending:
-                apply_k = -(-(self._pending[0][0] - self._start_ns) // self._h_ns)
+                apply_k = -(-(self._pending[0][0] - self._start.ns) // self._h_ns)
                 target = min(target, max(apply_k, arm.k + 1))
             arm.advance(target - arm.k)
 
     def _publish(self) -> None:
         arm, x = self.arm, self.arm.x
-        self._pub.publish(self._codec.encode(self._start_ns + arm.t_ns, x[0], x[1], x[2], x[3],
+        self._pub.publish(self._codec.encode(self._start.ns + arm.t_ns, x[0], x[1], x[2], x[3],
                                              arm.tau[0], arm.tau[1]))
         self._published_k = arm.k
         self._pubs.mark(self._now())

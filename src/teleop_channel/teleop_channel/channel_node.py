@@ -30,7 +30,7 @@ from teleop_core.params import SCHEMA
 from teleop_channel.node_params import channel_params
 from teleop_channel.ros_params import declare_node_params, declare_scenario, validate_updates
 from teleop_channel.runner import run_node
-from teleop_channel.wire import CpuClock, header_stamp_ns, make_qos, summary, write_stats
+from teleop_channel.wire import prefaulted, ros_clock_ns, CpuClock, header_stamp_ns, make_qos, summary, write_stats
 
 __all__ = ['DELAY_PARAMS', 'ChannelNode', 'DelayLine', 'main']
 
@@ -40,14 +40,14 @@ DELAY_PARAMS = ('channel.forward_delay', 'channel.backward_delay')
 class DelayLine:
     """FIFO of (stamp, bytes) released at stamp + delay, with delivery-error statistics."""
 
-    def __init__(self, name: str, delay_ns: int, capacity: int = 1 << 20):
+    def __init__(self, name: str, delay_ns: int, capacity: int = 1 << 19):
         self.name = name
         self.delay_ns = delay_ns
         self.queue: deque[tuple[int, bytes]] = deque()
         self.received = 0
         self.delivered = 0
         self.max_queue = 0
-        self._err = np.zeros(capacity, dtype=np.int64)
+        self._err = prefaulted(capacity)
 
     def due(self) -> int | None:
         """ROS time at which the head sample is due, or None when empty."""
@@ -65,6 +65,8 @@ class DelayLine:
         """Counts and the delivery error (publish time - due time) in ms."""
         err = self._err[:min(self.delivered, self._err.size)] * 1e-6
         return {'received': self.received, 'delivered': self.delivered,
+                'note': 'delivery_error_ms is the publish time minus stamp + delay, including the '
+                'delivery lead (negative: published early by the lead)',
                 'pending': len(self.queue), 'max_queue': self.max_queue,
                 'delay_ms': self.delay_ns * 1e-6, 'delivery_error_ms': summary(err)}
 
@@ -77,7 +79,11 @@ class ChannelNode(Node):
         config = declare_scenario(self, writable=DELAY_PARAMS)
         p = declare_node_params(self, channel_params())
         self._cpu = CpuClock()
+        self._now = ros_clock_ns(self)
         qos = make_qos(p['qos.reliability'], p['qos.depth'])
+        lead = p['delivery_lead']
+        assert isinstance(lead, float)
+        self._lead_ns = round(lead * 1e9)
         self._cond = threading.Condition()
         self._running = True
         self.forward = DelayLine('forward', round(config.forward_delay * 1e9))
@@ -99,10 +105,7 @@ class ChannelNode(Node):
             f'channel: forward T_m = {config.forward_delay * 1e3:g} ms '
             f"({p['topics.master_state']} -> {p['topics.to_slave']}), backward T_s = "
             f"{config.backward_delay * 1e3:g} ms ({p['topics.slave_state']} -> "
-            f"{p['topics.to_master']})")
-
-    def _now(self) -> int:
-        return int(self.get_clock().now().nanoseconds)
+            f"{p['topics.to_master']}), delivery lead {lead * 1e3:g} ms")
 
     def _push(self, line: DelayLine, data: bytes) -> None:
         stamp = header_stamp_ns(data)
@@ -124,14 +127,14 @@ class ChannelNode(Node):
                     self._cond.wait(0.05)
                     continue
                 due, idx = min(dues)
-                wait = (due - self._now()) * 1e-9
+                wait = (due - self._lead_ns - self._now()) * 1e-9
                 if wait > 0:
                     self._cond.wait(min(wait, 0.05))
                     continue
                 line, pub = self._lines[idx]
                 _, data = line.queue.popleft()
-            pub.publish(data)
             line.record(self._now() - due)
+            pub.publish(data)
 
     def _validate(self, parameters: Sequence[Parameter]) -> SetParametersResult:
         return validate_updates(parameters, self._specs)

@@ -17,6 +17,7 @@ from teleop_core.params import Kind, ParamSpec, ParamValue
 __all__ = [
     'ARM_MODES',
     'RELIABILITIES',
+    'START_UNSET',
     'NodeParam',
     'arm_sim_params',
     'channel_params',
@@ -40,10 +41,16 @@ class NodeParam:
     read_only: bool = True
 
 
+START_UNSET = -1
+"""``start_time_ns`` value meaning: idle until the start time is set at run time (once)."""
+
+
 def _start() -> NodeParam:
     return NodeParam(ParamSpec(
         'start_time_ns', _I, 'ROS time of the scenario start t = 0 (all nodes of a run share it); '
-        '0 = the moment the node starts', 'ns', low=0, high=2**63 - 1), 0)
+        '0 = the moment the node starts; -1 = idle until it is set at run time, once (what '
+        'teleop-launch does after discovery)', 'ns', low=-1, high=2**63 - 1), 0,
+        read_only=False)
 
 
 def _qos(prefix: str = 'qos') -> list[NodeParam]:
@@ -77,7 +84,7 @@ def side_params(side: Side) -> list[NodeParam]:
                             'still step at timing.dt)', 'Hz', low=1.0, high=100000.0), 1000.0),
         NodeParam(ParamSpec('controller_state_rate', _D, 'rate of controller_state; rounded to '
                             'a whole number of joint_states periods', 'Hz', low=0.0,
-                            low_open=True, high=100000.0), 100.0),
+                            low_open=True, high=100000.0), 50.0),
         _topic('joint_states', 'arm state (published in sim mode, subscribed in driver mode)',
                f'{s}/joint_states'),
         _topic('remote_state', 'delayed state of the other side, from the channel',
@@ -120,6 +127,11 @@ def arm_sim_params(side: Side) -> list[NodeParam]:
 def channel_params() -> list[NodeParam]:
     """Parameters of the delay channel (the delays are the shared channel.* values)."""
     return [
+        NodeParam(ParamSpec('delivery_lead', _D, 'the channel publishes a sample this much '
+                            'before stamp + T, compensating the one DDS hop from the channel to '
+                            'the receiver (measured median about 0.1-0.15 ms here), so that the '
+                            'delay measured at the receiver is centred on T', 's', low=0.0,
+                            high=0.01), 0.0002),
         _topic('master_state', 'master joint_states (input of the forward line)',
                'master/joint_states'),
         _topic('slave_state', 'slave joint_states (input of the backward line)',
@@ -138,7 +150,7 @@ def operator_params() -> list[NodeParam]:
     return [
         _start(),
         NodeParam(ParamSpec('publish_rate', _D, 'rate of operator_force', 'Hz', low=0.0,
-                            low_open=True, high=100000.0), 200.0),
+                            low_open=True, high=100000.0), 100.0),
         NodeParam(ParamSpec('frame_id', _S, 'frame of the wrench (task space of the master)'),
                   'master_base'),
         _topic('operator_force', 'operator force, geometry_msgs/WrenchStamped',

@@ -13,10 +13,10 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 
 from teleop_channel.node_params import operator_params
-from teleop_channel.ros_params import declare_node_params, declare_scenario
+from teleop_channel.ros_params import StartTime, declare_node_params, declare_scenario
 from teleop_channel.runner import run_node
 from teleop_channel.side_node import to_time
-from teleop_channel.wire import make_qos
+from teleop_channel.wire import make_qos, ros_clock_ns
 
 __all__ = ['OperatorNode', 'main']
 
@@ -30,7 +30,8 @@ class OperatorNode(Node):
         p = declare_node_params(self, operator_params())
         start = p['start_time_ns']
         assert isinstance(start, int)
-        self._start_ns = start or int(self.get_clock().now().nanoseconds)
+        self._start = StartTime(self, start)
+        self._now = ros_clock_ns(self)
         self._msg = WrenchStamped()
         self._msg.header.frame_id = str(p['frame_id'])
         self._pub = self.create_publisher(WrenchStamped, str(p['topics.operator_force']),
@@ -42,11 +43,11 @@ class OperatorNode(Node):
                                f"{p['topics.operator_force']}")
 
     def _on_tick(self) -> None:
-        now = int(self.get_clock().now().nanoseconds)
-        if now < self._start_ns:
+        now = self._now()
+        if now < self._start.ns:
             return
         self._msg.header.stamp = to_time(now)
-        self._msg.wrench.force.x = float(self.config.operator.force_at((now - self._start_ns)
+        self._msg.wrench.force.x = float(self.config.operator.force_at((now - self._start.ns)
                                                                        * 1e-9))
         self._pub.publish(self._msg)
 

@@ -28,7 +28,7 @@ from teleop_core.params import SCHEMA, Kind, ParamSpec, ParamValue
 from teleop_channel.errors import NodeConfigError
 from teleop_channel.node_params import NodeParam
 
-__all__ = ['declare_node_params', 'declare_scenario', 'descriptor', 'validate_updates']
+__all__ = ['StartTime', 'declare_node_params', 'declare_scenario', 'descriptor', 'validate_updates']
 
 _ROS_TYPE = {
     Kind.DOUBLE: (ParameterType.PARAMETER_DOUBLE, Parameter.Type.DOUBLE),
@@ -115,3 +115,51 @@ def validate_updates(parameters: Sequence[Parameter], specs: dict[str, ParamSpec
         except ConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
     return SetParametersResult(successful=True)
+
+
+class StartTime:
+    """The scenario start (t = 0, ROS time in ns) of a node, shared by all nodes of a run.
+
+    Fixed by ``start_time_ns`` at launch, or, when that is -1, set once at run time through a
+    parameter update (logged); until then :attr:`ns` is far in the future and the node idles.
+    """
+
+    UNSET_NS = 2**62
+
+    def __init__(self, node: Node, value: int):
+        self._node = node
+        if value > 0:
+            self.ns = value
+        elif value == 0:
+            self.ns = int(node.get_clock().now().nanoseconds)
+        else:
+            self.ns = self.UNSET_NS
+        node.add_on_set_parameters_callback(self._validate)
+        node.add_post_set_parameters_callback(self._apply)
+
+    @property
+    def is_set(self) -> bool:
+        """Whether the start time is known."""
+        return self.ns != self.UNSET_NS
+
+    def _validate(self, parameters: Sequence[Parameter]) -> SetParametersResult:
+        for param in parameters:
+            if param.name != 'start_time_ns':
+                continue
+            if self.is_set:
+                return SetParametersResult(
+                    successful=False, reason='start_time_ns is already set (it can be set once, '
+                    'and only when the node was started with start_time_ns = -1)')
+            if not isinstance(param.value, int) or param.value <= 0:
+                return SetParametersResult(
+                    successful=False, reason=f'start_time_ns must be a positive ROS time in ns, '
+                    f'got {param.value!r}')
+        return SetParametersResult(successful=True)
+
+    def _apply(self, parameters: Sequence[Parameter]) -> None:
+        for param in parameters:
+            if param.name == 'start_time_ns':
+                self.ns = int(param.value)
+                lead = (self.ns - int(self._node.get_clock().now().nanoseconds)) * 1e-9
+                self._node.get_logger().info(f'parameter update: start_time_ns set, scenario '
+                                             f'starts in {lead:.3f} s')

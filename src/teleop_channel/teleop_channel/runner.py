@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import gc
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import Protocol
@@ -15,7 +17,34 @@ from teleop_core.errors import ConfigError
 
 from teleop_channel.errors import NodeConfigError
 
-__all__ = ['ClosableNode', 'run_node']
+__all__ = ['RT_PRIORITY_ENV', 'ClosableNode', 'apply_realtime_priority', 'run_node']
+
+RT_PRIORITY_ENV = 'TELEOP_RT_PRIORITY'
+"""Environment variable: SCHED_RR priority (1-99) for the whole process; unset or 0 = normal."""
+
+
+def apply_realtime_priority() -> str:
+    """Put this process under SCHED_RR at ``$TELEOP_RT_PRIORITY`` before any thread starts.
+
+    The DDS threads created afterwards inherit it. On a shared machine this is what keeps the
+    1 kHz paths on time while other processes load the cores (measured: 50-400 ms stalls without
+    it). Without the privilege it stays at normal priority and says so.
+
+    :returns: a one-line description of the scheduling actually in effect.
+    """
+    raw = os.environ.get(RT_PRIORITY_ENV, '0').strip() or '0'
+    try:
+        prio = int(raw)
+    except ValueError:
+        return f'{RT_PRIORITY_ENV}={raw!r} is not an integer; normal scheduling'
+    if prio <= 0:
+        return 'normal scheduling'
+    prio = min(prio, 99)
+    try:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(prio))
+    except PermissionError:
+        return f'SCHED_RR {prio} not permitted; normal scheduling'
+    return f'SCHED_RR priority {prio}'
 
 
 class ClosableNode(Protocol):
@@ -32,10 +61,17 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     then runs (statistics written, bag closed) and the process exits 0. A configuration error
     is printed (naming the parameter) and gives exit code 2.
     """
+    scheduling = apply_realtime_priority()
     rclpy.init(args=list(args) if args is not None else sys.argv)
     node: Node | None = None
     try:
         node = factory()
+        node.get_logger().info(f'process scheduling: {scheduling}')
+        # Everything allocated so far (modules, kernels, buffers) lives for the whole run: move it
+        # out of the collector's reach, so that a full collection cannot stall a callback for
+        # tens of milliseconds (measured: 100 ms pauses about 1 s into a run without this).
+        gc.collect()
+        gc.freeze()
         executor = EventsExecutor(context=node.context)
         executor.add_node(node)
         # EventsExecutor.spin() does not return on shutdown in this rclpy; spin_once does.

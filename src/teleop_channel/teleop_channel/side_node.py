@@ -34,9 +34,9 @@ from teleop_core.stepper import SideStepper
 
 from teleop_channel.cdr import JointStateCodec, decode_joint_state
 from teleop_channel.node_params import side_params
-from teleop_channel.ros_params import declare_node_params, declare_scenario
+from teleop_channel.ros_params import StartTime, declare_node_params, declare_scenario
 from teleop_channel.runner import run_node
-from teleop_channel.wire import CpuClock, RateStats, make_qos, summary, write_stats
+from teleop_channel.wire import prefaulted, ros_clock_ns, CpuClock, RateStats, make_qos, summary, write_stats
 
 __all__ = ['CONTROLLER_STATE_FIELDS', 'SideNode', 'main', 'stamp_ns', 'to_time']
 
@@ -58,10 +58,11 @@ def stamp_ns(stamp: Time) -> int:
 class LinkStats:
     """Delay, loss and order of the samples arriving on ``remote_state``."""
 
-    def __init__(self, expected_delay_ns: int, period_ns: int, capacity: int = 1 << 20):
+    def __init__(self, expected_delay_ns: int, period_ns: int, capacity: int = 1 << 19):
         self.expected_ns = expected_delay_ns
         self.period_ns = period_ns
-        self._err = np.zeros(capacity, dtype=np.int64)
+        self._err = prefaulted(capacity)
+        self._stamp = prefaulted(capacity)
         self.count = 0
         self.lost = 0
         self.reordered = 0
@@ -72,6 +73,7 @@ class LinkStats:
         """Account one sample stamped ``stamp`` arriving at ``now``."""
         if self.count < self._err.size:
             self._err[self.count] = now - stamp - self.expected_ns
+            self._stamp[self.count] = stamp
         self.count += 1
         if self._last >= 0:
             if stamp < self._last:
@@ -84,8 +86,11 @@ class LinkStats:
 
     def to_dict(self) -> dict[str, object]:
         """Counts and the delay error (measured - configured) in ms."""
-        err = self._err[:min(self.count, self._err.size)] * 1e-6
-        return {'received': self.count, 'lost': self.lost, 'reordered': self.reordered,
+        n = min(self.count, self._err.size)
+        err = self._err[:n] * 1e-6
+        worst = np.argsort(-np.abs(err))[:5]
+        return {'worst': [[int(self._stamp[i]), float(err[i])] for i in worst],
+                'received': self.count, 'lost': self.lost, 'reordered': self.reordered,
                 'duplicates': self.duplicates, 'expected_delay_ms': self.expected_ns * 1e-6,
                 'delay_error_ms': summary(err)}
 
@@ -98,12 +103,12 @@ class SideNode(Node):
         self.side = side
         self.config = declare_scenario(self)
         p = declare_node_params(self, side_params(side))
-        self._cpu = CpuClock()
+        self._now = ros_clock_ns(self)
         self._mode = str(p['arm'])
         now = self._now()
         start = p['start_time_ns']
         assert isinstance(start, int)
-        self._start_ns = start or now
+        self._start = StartTime(self, start)
         self.stepper = SideStepper(self.config, side, builtin_operator=False)
         self._h_ns = self.stepper.h_ns
         self._pub_every = self.config.publish_every
@@ -119,6 +124,7 @@ class SideNode(Node):
         self._names = [f'{side.value}_joint1', f'{side.value}_joint2']
         self._codec = JointStateCodec(self._names)
         _warm_up(self.config, side)
+        self._cpu = CpuClock()
         self._cs = Float64MultiArray()
         self._cs.layout.dim = [MultiArrayDimension(
             label=','.join(CONTROLLER_STATE_FIELDS), size=len(CONTROLLER_STATE_FIELDS),
@@ -146,15 +152,13 @@ class SideNode(Node):
                                      raw=True)
         self.get_logger().info(
             f'{side.value} side, arm={self._mode}, step {self.config.dt * 1e3:g} ms, '
-            f'publish {self.config.publish_rate:g} Hz, gains {self.config.gains}, start in '
-            f'{(self._start_ns - now) * 1e-9:.2f} s')
-
-    def _now(self) -> int:
-        return int(self.get_clock().now().nanoseconds)
+            f'publish {self.config.publish_rate:g} Hz, gains {self.config.gains}, ' + (
+                f'start in {(self._start.ns - now) * 1e-9:.2f} s' if self._start.is_set
+                else 'waiting for start_time_ns'))
 
     # ---- sim backend -------------------------------------------------------------------------
     def _due(self, now: int) -> int:
-        return (now - self._start_ns) // self._h_ns
+        return (now - self._start.ns) // self._h_ns
 
     def _catch_up(self, now: int) -> None:
         """Advance to the last step due at ``now``, publishing every sample boundary crossed."""
@@ -170,13 +174,13 @@ class SideNode(Node):
             if st.k >= k_due:
                 break
             st.advance(min(k_due, (st.k // pe + 1) * pe) - st.k)
-        self._max_lag_ns = max(self._max_lag_ns, now - self._start_ns - st.t_ns)
+        self._max_lag_ns = max(self._max_lag_ns, now - self._start.ns - st.t_ns)
 
     def _publish_sample(self) -> None:
         st = self.stepper
         s, o = st.state, st.out
         self._state_pub.publish(self._codec.encode(
-            self._start_ns + st.t_ns, s[0], s[1], s[2], s[3], o[O_TAU], o[O_TAU + 1]))
+            self._start.ns + st.t_ns, s[0], s[1], s[2], s[3], o[O_TAU], o[O_TAU + 1]))
         self._published_k = st.k
         self._pubs.mark(self._now())
         self._after_sample()
@@ -207,12 +211,12 @@ class SideNode(Node):
         self._link.arrive(stamp, now)
         if self._mode == 'sim':
             self._catch_up(now)
-        self.stepper.receive(stamp - self._start_ns, q, qd)
+        self.stepper.receive(stamp - self._start.ns, q, qd)
 
     # ---- driver backend ----------------------------------------------------------------------
     def _on_measured(self, data: bytes) -> None:
         stamp, q, qd, _ = decode_joint_state(data)
-        if stamp < self._start_ns:
+        if stamp < self._start.ns:
             return
         self._ticks.mark(self._now())
         n = max(1, self._due(stamp) - self.stepper.k)
@@ -225,7 +229,7 @@ class SideNode(Node):
     # ---- shutdown ----------------------------------------------------------------------------
     def stats(self) -> dict[str, object]:
         """Achieved rates, CPU share and link statistics of this run."""
-        wall = max(1e-9, (self._now() - self._start_ns) * 1e-9)
+        wall = max(1e-9, (self._now() - self._start.ns) * 1e-9) if self._start.is_set else 1.0
         return {
             'node': self.side.value, 'arm': self._mode, 'steps': self.stepper.k,
             'step_rate_hz': self.stepper.k / wall if self.stepper.k else 0.0,

@@ -10,18 +10,33 @@ from __future__ import annotations
 import json
 import struct
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from teleop_channel.errors import NodeConfigError
 
-__all__ = ['CpuClock', 'RateStats', 'header_stamp_ns', 'make_qos', 'summary', 'write_stats']
+__all__ = ['CpuClock', 'RateStats', 'prefaulted', 'ros_clock_ns', 'header_stamp_ns', 'make_qos', 'summary', 'write_stats']
 
 _LE = struct.Struct('<iI')
 _BE = struct.Struct('>iI')
+
+
+def ros_clock_ns(node: Node) -> Callable[[], int]:
+    """A cheap reader of the node's ROS time in ns.
+
+    Without ``use_sim_time`` ROS time is the system clock, read directly (a fraction of a
+    microsecond instead of the several of ``node.get_clock().now()``, which the 1 kHz paths call
+    several times per cycle); with simulated time it is the node's clock.
+    """
+    if node.get_parameter('use_sim_time').value:
+        clock = node.get_clock()
+        return lambda: int(clock.now().nanoseconds)
+    return time.time_ns
 
 
 def make_qos(reliability: object, depth: object) -> QoSProfile:
@@ -53,6 +68,17 @@ def header_stamp_ns(data: bytes) -> int:
     return int(sec) * 1_000_000_000 + int(nsec)
 
 
+def prefaulted(n: int) -> np.ndarray:
+    """An int64 buffer of ``n`` zeros with every page already touched.
+
+    ``np.zeros`` maps pages lazily; on this VM the first write to each 4 KiB page (every 512
+    samples at 1 kHz) cost milliseconds, which showed as a periodic 5 ms delivery stall.
+    """
+    buf = np.empty(n, dtype=np.int64)
+    buf.fill(0)
+    return buf
+
+
 def summary(values: np.ndarray) -> dict[str, float]:
     """Median, p99, max of |values| and the mean (empty: all zero)."""
     if values.size == 0:
@@ -66,8 +92,8 @@ def summary(values: np.ndarray) -> dict[str, float]:
 class RateStats:
     """Counts events and the intervals between them in a preallocated buffer."""
 
-    def __init__(self, capacity: int = 1 << 20):
-        self._stamps = np.zeros(capacity, dtype=np.int64)
+    def __init__(self, capacity: int = 1 << 19):
+        self._stamps = prefaulted(capacity)
         self.count = 0
 
     def mark(self, t_ns: int) -> None:

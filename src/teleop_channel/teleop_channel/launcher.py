@@ -1,0 +1,469 @@
+"""``teleop-launch``: certify, start every node as its own process, run, stop in order, report.
+
+::
+
+    teleop-launch --config config/teleop.yaml [--gains NAME] [--duration S] [--bag DIR] [--force]
+
+1. The configuration is loaded and validated (exit 2 on a bad value, naming the key).
+2. The configured delays are certified with ``teleop_lmi.certify(config, condition='sound')``;
+   a configuration that is not certified is refused before any node starts (exit 1, the verdict
+   printed). ``--force`` starts anyway, with a loud warning that is also stored in the bag's
+   ``custom_data``.
+3. Every node starts as its own OS process (``python -m <module>``, the same ``main()`` the
+   ``ros2 run`` entry point calls) on an isolated ``ROS_DOMAIN_ID`` with discovery limited to
+   localhost, all sharing one scenario start time a few seconds ahead.
+4. After discovery it runs for the duration, then stops the nodes in order (operator, sides,
+   arms, channel, recorder) with SIGINT, escalating to SIGTERM and SIGKILL of the process group.
+   If a node dies, the rest are stopped and the exit code is 3, naming the node.
+5. It prints the run's metrics (``teleop_core.metrics.gain_metrics`` on the recorded
+   joint_states) and the link statistics of every node, and stores them as ``teleop_run.json``
+   next to the bag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from teleop_core.config import Side, TeleopConfig, load_config, parse_override
+from teleop_core.errors import ConfigError, SampleError
+from teleop_core.metrics import GainMetrics, gain_metrics
+
+from teleop_channel.errors import LaunchError
+from teleop_channel.runner import RT_PRIORITY_ENV
+
+__all__ = ['EXIT_CONFIG', 'EXIT_DIED', 'EXIT_REFUSED', 'EXIT_STOP', 'Gate', 'NodeProcess',
+           'bag_metrics', 'certify_config', 'main', 'node_plan']
+
+EXIT_REFUSED = 1
+EXIT_CONFIG = 2
+EXIT_DIED = 3
+EXIT_STOP = 4
+
+
+@dataclass(frozen=True)
+class Gate:
+    """Verdict of the LMI certificate on the configured delays."""
+
+    certified: bool
+    message: str
+    details: dict[str, Any] | None = None
+
+
+def certify_config(config: TeleopConfig) -> Gate:
+    """Certify the configured delays with ``teleop_lmi`` (not certified when unavailable)."""
+    try:
+        from teleop_lmi import certify  # type: ignore[attr-defined,unused-ignore]
+    except ImportError as exc:
+        return Gate(False, f'cannot certify: teleop_lmi.certify is not importable ({exc})')
+    cert = certify(config, condition='sound')
+    return Gate(bool(cert.certified), str(cert.message), dict(cert.to_dict()))
+
+
+@dataclass
+class NodeProcess:
+    """One node process: its name, module and arguments; started in its own process group."""
+
+    name: str
+    module: str
+    args: list[str]
+    log: Path
+    proc: subprocess.Popen[bytes] | None = None
+    returncode: int | None = None
+    extra: dict[str, str] = field(default_factory=dict)
+
+    def start(self, env: dict[str, str], python: str) -> None:
+        """Start the process (stdout and stderr to the log file)."""
+        env = {**env, **self.extra}
+        with self.log.open('wb') as out:
+            self.proc = subprocess.Popen(  # noqa: S603 - fixed argv, no shell
+                [python, '-m', self.module, *self.args], env=env, stdout=out,
+                stderr=subprocess.STDOUT, start_new_session=True)
+
+    def poll(self) -> int | None:
+        """Exit code if the process has ended."""
+        if self.proc is None:
+            return None
+        self.returncode = self.proc.poll()
+        return self.returncode
+
+    def stop(self, timeout: float = 5.0) -> int:
+        """SIGINT, then SIGTERM, then SIGKILL of the group; returns the exit code."""
+        assert self.proc is not None
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0),
+                          (signal.SIGKILL, 3.0)):
+            if self.proc.poll() is not None:
+                break
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.proc.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        code = self.proc.wait()
+        # Reap anything left in the group (a node never forks, but be certain).
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        self.returncode = code
+        return code
+
+
+def _package_paths() -> list[str]:
+    import teleop_core
+    import teleop_master
+    import teleop_slave
+
+    import teleop_channel
+    paths = []
+    for mod in (teleop_core, teleop_master, teleop_slave, teleop_channel):
+        assert mod.__file__ is not None
+        paths.append(str(Path(mod.__file__).resolve().parent.parent))
+    return paths
+
+
+TIMED_NODES = ('operator', 'master', 'slave', 'master_arm', 'slave_arm')
+"""Nodes that run on the scenario clock and get the common start time after discovery."""
+
+
+def node_plan(args: argparse.Namespace, config_path: str, run_dir: Path,
+              bag: Path, custom_data: Sequence[str]) -> list[NodeProcess]:
+    """The node processes of a run, in start order (reverse of the stop order)."""
+    common = ['--params-file', config_path]
+    if args.gains:
+        common += ['-p', f'gains:={args.gains}']
+    if args.duration is not None:
+        common += ['-p', f'scenario.duration:={float(args.duration)!r}']
+    for text in args.set or []:
+        name, value = parse_override(text)
+        common += ['-p', f'{name}:={json.dumps(value)}']
+    timing = ['-p', 'start_time_ns:=-1']
+
+    def ros(name: str, *extra: str, stats: bool = True) -> list[str]:
+        out = ['--ros-args', *common, *timing, *extra]
+        if stats:
+            out += ['-p', f'stats_file:={run_dir / (name + ".json")}']
+        return out
+
+    entries = [
+        ['recorder', 'teleop_channel.recorder',
+         ros('recorder', '-p', f'bag:={bag}', '-p',
+             'custom_data:=' + json.dumps(list(custom_data) or ['']), stats=False)],
+        ['channel', 'teleop_channel.channel_node', ros('channel')],
+    ]
+    if args.arm == 'driver':
+        entries += [['master_arm', 'teleop_master.arm_sim', ros('master_arm')],
+                    ['slave_arm', 'teleop_slave.arm_sim', ros('slave_arm')]]
+    entries += [
+        ['slave', 'teleop_slave.slave', ros('slave', '-p', f'arm:={args.arm}')],
+        ['master', 'teleop_master.master', ros('master', '-p', f'arm:={args.arm}')],
+        ['operator', 'teleop_master.operator', ros('operator', stats=False)],
+    ]
+    realtime = {'master', 'slave', 'master_arm', 'slave_arm', 'channel'}
+    rt_env = {RT_PRIORITY_ENV: str(max(0, args.realtime_priority))}
+    return [NodeProcess(name, module, argv, run_dir / f'{name}.log',
+                        extra=rt_env if name in realtime else {})
+            for name, module, argv in entries]
+
+
+def _stop_order(nodes: list[NodeProcess]) -> list[NodeProcess]:
+    order = ['operator', 'master', 'slave', 'master_arm', 'slave_arm', 'channel', 'recorder']
+    return sorted(nodes, key=lambda n: order.index(n.name))
+
+
+def _discover_and_start(names: Sequence[str], domain_id: int, timeout: float,
+                        nodes: list[NodeProcess], lead: float) -> int:
+    """Wait until every node is discovered, then give the timed ones a common start time.
+
+    :returns: the start time (ROS time, ns).
+    :raises LaunchError: a node died, was not discovered in time, or refused the start time.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    try:
+        probe = rclpy.create_node('teleop_launch_probe', context=ctx,
+                                  start_parameter_services=False, enable_rosout=False)
+        deadline = time.monotonic() + timeout
+        missing = set(names)
+        while missing:
+            dead = [n for n in nodes if n.poll() is not None]
+            if dead:
+                raise LaunchError(f"node '{dead[0].name}' died during start-up (exit code "
+                                  f'{dead[0].returncode}); see {dead[0].log}')
+            missing = set(names) - set(probe.get_node_names())
+            if not missing:
+                break
+            if time.monotonic() > deadline:
+                raise LaunchError(f"node(s) {', '.join(sorted(missing))} not discovered after "
+                                  f'{timeout:g} s')
+            time.sleep(0.1)
+        # A node answers its parameter services once its constructor is done and it spins.
+        clients = {n: AsyncParameterClient(probe, n) for n in names}
+        for name, client in clients.items():
+            if not client.wait_for_services(timeout_sec=max(1.0, deadline - time.monotonic())):
+                raise LaunchError(f"node '{name}' offers no parameter service")
+        ready = [c.get_parameters(['use_sim_time']) for c in clients.values()]
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(probe)
+        for fut in ready:
+            executor.spin_until_future_complete(fut, timeout_sec=max(1.0, deadline - time.monotonic()))
+        clients = {n: c for n, c in clients.items() if n in TIMED_NODES}
+        start_ns = time.time_ns() + round(lead * 1e9)
+        param = Parameter('start_time_ns', Parameter.Type.INTEGER, start_ns)
+        futures = {n: c.set_parameters([param]) for n, c in clients.items()}
+        for name, fut in futures.items():
+            executor.spin_until_future_complete(fut, timeout_sec=5.0)
+            result = fut.result()
+            if result is None or not result.results[0].successful:
+                reason = 'no answer' if result is None else result.results[0].reason
+                raise LaunchError(f"node '{name}' refused the start time: {reason}")
+        executor.shutdown()
+        probe.destroy_node()
+        return start_ns
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def bag_metrics(bag: Path, start_ns: int, duration: float) -> tuple[GainMetrics, int]:
+    """Gain metrics of a recorded run from master/ and slave/joint_states (common stamps).
+
+    :returns: the metrics and the number of common samples.
+    :raises SampleError: fewer than two common samples.
+    """
+    from rosbags.rosbag2 import Reader
+
+    from teleop_channel.cdr import decode_joint_state
+    series: dict[str, dict[int, tuple[float, ...]]] = {'/master/joint_states': {},
+                                                      '/slave/joint_states': {}}
+    end_ns = start_ns + round(duration * 1e9)
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic in series]
+        for conn, _, data in reader.messages(connections=conns):
+            stamp, q, _, tau = decode_joint_state(bytes(data))
+            if start_ns <= stamp <= end_ns:
+                series[conn.topic][stamp] = (*q, *tau)
+    m, s = series['/master/joint_states'], series['/slave/joint_states']
+    common = sorted(set(m) & set(s))
+    if len(common) < 2:
+        raise SampleError(f'bag {bag} holds {len(common)} common master/slave samples; '
+                          'cannot compute metrics')
+    t = (np.array(common, dtype=np.int64) - start_ns) * 1e-9
+    mm = np.array([m[k] for k in common])
+    ss = np.array([s[k] for k in common])
+    return gain_metrics(t, mm[:, 0:2], ss[:, 0:2], mm[:, 2:4]), len(common)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog='teleop-launch', description=__doc__.split('\n\n')[0])
+    p.add_argument('--config', required=True, help='ROS 2 parameter file (config/teleop.yaml)')
+    p.add_argument('--gains', choices=('low', 'baseline', 'high'), help='gain preset')
+    p.add_argument('--duration', type=float, help='run length, s (default: scenario.duration)')
+    p.add_argument('--bag', help='directory of the new bag (default: a temporary one, removed)')
+    p.add_argument('--force', action='store_true',
+                   help='start even when the delays are not certified (loud warning, recorded)')
+    p.add_argument('--arm', choices=('sim', 'driver'), default='sim',
+                   help="arm backend: built-in model, or 'driver' with one arm_sim per side")
+    p.add_argument('--set', action='append', metavar='NAME=VALUE',
+                   help='override a scenario parameter (repeatable)')
+    p.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID (default: a random one, 1-39)')
+    p.add_argument('--startup-timeout', type=float, default=30.0,
+                   help='seconds the nodes may take to start and be discovered')
+    p.add_argument('--lead', type=float, default=1.0,
+                   help='seconds between the start command and the scenario start t = 0')
+    p.add_argument('--realtime-priority', type=int, default=10, metavar='PRIO',
+                   help='SCHED_RR priority of the side, arm and channel processes (0 = normal '
+                   'scheduling; falls back to normal without the privilege)')
+    p.add_argument('--transport', choices=('UDPv4', 'SHM', 'default'), default='UDPv4',
+                   help='Fast DDS builtin transport of the nodes (UDPv4: no shared-memory lock '
+                   'that a preempted normal-priority reader could hold against a real-time '
+                   'writer)')
+    p.add_argument('--compare', action='store_true',
+                   help='also run the offline simulator on the same scenario and compare')
+    return p
+
+
+def _print_metrics(metrics: GainMetrics, samples: int) -> None:
+    d = metrics.to_dict()
+    print(f'metrics over {samples} common samples:')
+    for key, value in d.items():
+        print(f'  {key:28s} {value}')
+
+
+def _link_summary(run_dir: Path) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for path in sorted(run_dir.glob('*.json')):
+        out[path.stem] = json.loads(path.read_text(encoding='utf-8'))
+    for name, st in out.items():
+        cpu = st.get('cpu', {}).get('cpu_share', 0.0)
+        if 'remote' in st:
+            r = st['remote']
+            e = r['delay_error_ms']
+            print(f"  {name:10s} cpu {cpu:5.2f}  step {st['step_rate_hz']:7.1f} Hz  publish "
+                  f"{st['published'].get('rate_hz', 0.0):7.1f} Hz  remote {r['received']} "
+                  f"lost {r['lost']} reordered {r['reordered']}  delay error median "
+                  f"{e['median']:.3f} p99 {e['p99']:.3f} max {e['max']:.3f} ms")
+        elif name == 'channel':
+            for line in ('forward', 'backward'):
+                e = st[line]['delivery_error_ms']
+                print(f"  channel    cpu {cpu:5.2f}  {line:8s} {st[line]['delivered']} "
+                      f"delivered, error median {e['median']:.3f} p99 {e['p99']:.3f} max "
+                      f"{e['max']:.3f} ms")
+        else:
+            print(f'  {name:10s} cpu {cpu:5.2f}')
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0912 - one linear procedure
+    """Entry point of ``teleop-launch``; returns the exit code."""
+    args = _parser().parse_args(argv)
+    try:
+        overrides = dict(parse_override(t) for t in args.set or [])
+        config = load_config(args.config, gains=args.gains, duration=args.duration,
+                             overrides=overrides)
+    except ConfigError as exc:
+        print(f'teleop-launch: configuration error: {exc}', file=sys.stderr)
+        return EXIT_CONFIG
+    gate = certify_config(config)
+    print(f'LMI gate: {"CERTIFIED" if gate.certified else "NOT CERTIFIED"}: {gate.message}')
+    custom = [f'teleop.gains={config.gains}', f'teleop.config={Path(args.config).resolve()}',
+              f'teleop.certified={str(gate.certified).lower()}',
+              f'teleop.certificate={gate.message}']
+    if not gate.certified:
+        if not args.force:
+            print('teleop-launch: refusing to start: the configured delays are not certified '
+                  '(use --force to run anyway)', file=sys.stderr)
+            return EXIT_REFUSED
+        warning = ('WARNING: FORCED RUN: the configured delays are NOT certified by the LMI '
+                   f'gate ({gate.message}); stability is not guaranteed')
+        print('!' * 78 + f'\n{warning}\n' + '!' * 78, file=sys.stderr)
+        custom.append(f'teleop.warning={warning}')
+
+    # Load the compiled kernels once here, so that every node finds them in the on-disk cache.
+    from teleop_core.stepper import ArmStepper, SideStepper
+    SideStepper(config, Side.MASTER, builtin_operator=False).advance(1)
+    SideStepper(config, Side.SLAVE).control((0.0, 0.0), (0.0, 0.0))
+    ArmStepper(config, Side.MASTER).advance(1)
+
+    domain = args.domain_id if args.domain_id is not None else random.randint(1, 39)
+    run_dir = Path(tempfile.mkdtemp(prefix='teleop-run-'))
+    keep_bag = args.bag is not None
+    bag = Path(args.bag) if keep_bag else run_dir / 'bag'
+    if bag.exists():
+        print(f'teleop-launch: bag directory {bag} exists already, not overwriting',
+              file=sys.stderr)
+        return EXIT_CONFIG
+    bag.parent.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if args.transport != 'default':
+        env['FASTDDS_BUILTIN_TRANSPORTS'] = args.transport
+    env['PYTHONPATH'] = os.pathsep.join([*_package_paths(), env.get('PYTHONPATH', '')])
+    nodes = node_plan(args, str(Path(args.config).resolve()), run_dir, bag, custom)
+    start_ns = 0
+    print(f'starting {len(nodes)} nodes on ROS_DOMAIN_ID={domain} (logs in {run_dir})',
+          flush=True)
+    code = 0
+    died: NodeProcess | None = None
+    try:
+        for node in nodes:
+            node.start(env, sys.executable)
+            print(f'  started {node.name} (pid {node.proc.pid if node.proc else "?"})',
+                  flush=True)
+        start_ns = _discover_and_start([n.name for n in nodes], domain, args.startup_timeout,
+                                       nodes, args.lead)
+        end_ns = start_ns + round(config.duration * 1e9)
+        print(f'running for {config.duration:g} s ...', flush=True)
+        while time.time_ns() < end_ns:
+            dead = [n for n in nodes if n.poll() is not None]
+            if dead:
+                died = dead[0]
+                break
+            time.sleep(0.05)
+    except LaunchError as exc:
+        print(f'teleop-launch: {exc}', file=sys.stderr)
+        code = EXIT_DIED
+    except KeyboardInterrupt:
+        print('teleop-launch: interrupted, stopping the nodes', file=sys.stderr)
+        code = EXIT_STOP
+    finally:
+        for node in _stop_order(nodes):
+            if node.proc is not None:
+                node.stop()
+    if died is not None:
+        print(f"teleop-launch: node '{died.name}' died (exit code {died.returncode}); "
+              f'stopped the rest. Its log: {died.log}', file=sys.stderr)
+        _tail(died.log)
+        return EXIT_DIED
+    bad = [n for n in nodes if n.returncode not in (0, None)]
+    for n in bad:
+        print(f"teleop-launch: node '{n.name}' exited with code {n.returncode}; log {n.log}",
+              file=sys.stderr)
+        _tail(n.log)
+    if code:
+        return code
+    print('nodes:')
+    stats = _link_summary(run_dir)
+    report: dict[str, Any] = {'config': str(args.config), 'gains': config.gains,
+                              'start_time_ns': start_ns,
+                              'duration': config.duration, 'domain_id': domain,
+                              'gate': {'certified': gate.certified, 'message': gate.message,
+                                       'forced': not gate.certified},
+                              'nodes': stats}
+    try:
+        metrics, samples = bag_metrics(bag, start_ns, config.duration)
+    except SampleError as exc:
+        print(f'teleop-launch: {exc}', file=sys.stderr)
+        return EXIT_STOP
+    _print_metrics(metrics, samples)
+    report['metrics'] = metrics.to_dict()
+    if args.compare:
+        from teleop_core.sim import simulate
+        offline = simulate(config).metrics
+        rel = abs(metrics.mean_abs_e1 - offline.mean_abs_e1) / offline.mean_abs_e1
+        print(f'offline teleop-sim mean |e1| {offline.mean_abs_e1:.5f} rad, distributed '
+              f'{metrics.mean_abs_e1:.5f} rad: relative difference {rel * 100:.1f} %')
+        report['offline_metrics'] = offline.to_dict()
+        report['mean_abs_e1_relative_difference'] = rel
+    if keep_bag:
+        (bag / 'teleop_run.json').write_text(json.dumps(report, indent=2), encoding='utf-8')
+        print(f'bag: {bag} (run report {bag / "teleop_run.json"})')
+    if bad:
+        return EXIT_STOP
+    shutil.rmtree(run_dir, ignore_errors=True)
+    return 0
+
+
+def _tail(path: Path, lines: int = 15) -> None:
+    try:
+        text = path.read_text(encoding='utf-8', errors='replace').splitlines()
+    except OSError:
+        return
+    for line in text[-lines:]:
+        print(f'    | {line}', file=sys.stderr)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

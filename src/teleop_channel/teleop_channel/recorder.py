@@ -1,0 +1,125 @@
+"""The bag recorder: the run's topics into a rosbag2 bag (MCAP, metadata version 9).
+
+Messages are stored as the serialized bytes received (rclpy raw subscriptions), with the
+receive time as the bag timestamp: no decode/encode trip, so several kHz fit in a fraction of a
+core. Every connection carries the QoS profile the topics are published with. The bag is closed
+(chunk index and ``metadata.yaml`` written) when the node shuts down, which SIGINT and SIGTERM
+both trigger, so nothing already received is lost.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import (
+    Connection,
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from teleop_channel.errors import NodeConfigError
+from teleop_channel.node_params import recorder_params
+from teleop_channel.ros_params import declare_node_params
+from teleop_channel.runner import run_node
+from teleop_channel.wire import CpuClock, make_qos
+
+__all__ = ['RecorderNode', 'bag_qos', 'main']
+
+_ZERO = QosTime(sec=0, nsec=0)
+_INFINITE = QosTime(sec=9223372036, nsec=854775807)
+
+
+def bag_qos(profile: QoSProfile) -> Qos:
+    """The rosbags description of a keep-last, volatile profile."""
+    reliable = profile.reliability == ReliabilityPolicy.RELIABLE
+    return Qos(history=QosHistory.KEEP_LAST, depth=int(profile.depth),
+               reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+               durability=QosDurability.VOLATILE, deadline=_INFINITE, lifespan=_INFINITE,
+               liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=_INFINITE,
+               avoid_ros_namespace_conventions=False)
+
+
+def _msg_class(name: str) -> type:
+    pkg, kind, typ = name.split('/')
+    module = __import__(f'{pkg}.{kind}', fromlist=[typ])
+    cls = getattr(module, typ)
+    assert isinstance(cls, type)
+    return cls
+
+
+class RecorderNode(Node):
+    """Records the configured topics to a new MCAP bag."""
+
+    def __init__(self, **kwargs: object):
+        super().__init__('recorder', **kwargs)  # type: ignore[arg-type]
+        p = declare_node_params(self, recorder_params())
+        self._cpu = CpuClock()
+        bag = str(p['bag'])
+        topics, types = p['topics'], p['types']
+        assert isinstance(topics, list) and isinstance(types, list)
+        if not bag:
+            raise NodeConfigError("parameter 'bag' must name the directory of the new bag")
+        if len(topics) != len(types):
+            raise NodeConfigError(f"parameters 'topics' ({len(topics)}) and 'types' "
+                                  f'({len(types)}) must have the same length')
+        if Path(bag).exists():
+            raise NodeConfigError(f"parameter 'bag' = {bag!r}: exists already, not overwriting")
+        qos = make_qos(p['qos.reliability'], p['qos.depth'])
+        store = get_typestore(Stores.ROS2_JAZZY)
+        self.writer = Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP)
+        custom = p['custom_data']
+        assert isinstance(custom, list)
+        for entry in custom:
+            if entry:
+                key, _, value = str(entry).partition('=')
+                self.writer.set_custom_data(key, value)
+        self.writer.open()
+        self._open = True
+        self.counts: dict[str, int] = {}
+        for topic, typ in zip(topics, types):
+            full = self.resolve_topic_name(str(topic))
+            conn = self.writer.add_connection(full, str(typ), typestore=store,
+                                              offered_qos_profiles=[bag_qos(qos)])
+            self.counts[full] = 0
+            self.create_subscription(_msg_class(str(typ)), str(topic),
+                                     self._writer_for(conn, full), qos, raw=True)
+        self.get_logger().info(f'recording {len(topics)} topics to {bag}')
+
+    def _writer_for(self, conn: Connection, topic: str) -> Callable[[bytes], None]:
+        write = self.writer.write
+        counts = self.counts
+
+        def on_message(data: bytes) -> None:
+            if self._open:
+                write(conn, time.time_ns(), data)
+                counts[topic] += 1
+        return on_message
+
+    def close(self) -> None:
+        """Close the bag (index and metadata written)."""
+        if self._open:
+            self._open = False
+            self.writer.close()
+            total = sum(self.counts.values())
+            cpu = self._cpu.to_dict()
+            print(f'[recorder] {total} messages on {len(self.counts)} topics, bag closed '
+                  f"(cpu share {cpu['cpu_share']:.2f})", flush=True)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``ros2 run teleop_channel recorder``."""
+    return run_node(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

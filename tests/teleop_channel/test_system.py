@@ -1,0 +1,178 @@
+"""The whole distributed system over DDS, started by the launcher (real processes)."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from ros_harness import (
+    CONFIG,
+    Proc,
+    children_of,
+    cmdline,
+    launcher_argv,
+    lmi_available,
+    probe,
+    processes,
+)
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from teleop_channel.cdr import decode_joint_state
+from teleop_core.config import load_config
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+GATE = [] if lmi_available() else ['--force']
+"""Without teleop_lmi every configuration is uncertified: the system tests then force the run."""
+
+
+def _series(rec_data: list[bytes]) -> dict[int, tuple[float, float]]:
+    out = {}
+    for data in rec_data:
+        stamp, q, _, _ = decode_joint_state(data)
+        out[stamp] = (q[0], q[1])
+    return out
+
+
+def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
+                                                               kernels: None) -> None:
+    """Slave follows the master, remote_state delays hold, nothing lost, the bag is complete."""
+    domain, duration = 41, 8.0
+    config = load_config(CONFIG)
+    bag = tmp_path / 'bag'
+    launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration',
+                                              str(duration), '--bag', str(bag), '--domain-id',
+                                              str(domain), *GATE), tmp_path / 'launcher.log')
+    with probe(domain) as pr, processes([launcher], domain):
+        topics = ['/master/joint_states', '/slave/joint_states', '/master/remote_state',
+                  '/slave/remote_state']
+        # The probe is a second receiver of one delayed stream (more would load the 2 cores).
+        recs = {t: pr.subscribe(t, JointState) for t in ['/slave/remote_state']}
+        cs = {t: pr.subscribe(t, Float64MultiArray) for t in
+              ['/master/controller_state', '/slave/controller_state']}
+        pr.wait_for_publishers(topics, 30.0, [launcher])
+        # Active phase: while it runs, samples flow.
+        pr.wait_for(lambda: all(len(r.times) > 500 for r in recs.values())
+                    and all(len(r.times) > 20 for r in cs.values()), 20.0,
+                    'samples on remote_state and controller_state')
+        code = launcher.wait(duration + 40.0)
+    out = launcher.output()
+    assert code == 0, out
+    # Post-shutdown phase: exit codes are the launcher's, nodes' reports are in the run report.
+    report = json.loads((bag / 'teleop_run.json').read_text())
+    start = report['start_time_ns']
+    for side in ('master', 'slave'):
+        remote = report['nodes'][side]['remote']
+        assert remote['lost'] == 0, remote
+        assert remote['reordered'] == 0, remote
+        assert remote['duplicates'] == 0, remote
+        assert remote['received'] > 0.9 * duration * config.publish_rate, remote
+        err = remote['delay_error_ms']
+        assert abs(err['median']) < 1.0, err
+        assert err['p99'] < 1.0, err
+        assert report['nodes'][side]['step_rate_hz'] > 0.99 / config.dt, report['nodes'][side]
+    # The probe's own measurement of the delay on remote_state (a second receiver).
+    for topic, delay in (('/slave/remote_state', config.forward_delay),):
+        rec = recs[topic]
+        stamps = np.array([decode_joint_state(d)[0] for d in rec.data])
+        assert np.all(np.diff(stamps) > 0), f'{topic}: reordered or duplicated'
+        measured = (np.array(rec.times) - stamps) * 1e-9
+        assert abs(np.median(measured) - delay) < 1e-3, (topic, np.median(measured))
+    # The launcher printed the run's metrics.
+    assert re.search(r'mean_abs_e1\s+[0-9.]+', out), out
+    # The bag opens with rosbags and holds every topic.
+    from rosbags.rosbag2 import Reader
+
+    data: dict[str, list[bytes]] = {'/master/joint_states': [], '/slave/joint_states': []}
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert reader.duration > 0
+        for conn in reader.connections:
+            assert conn.ext.offered_qos_profiles, conn.topic
+        conns = [c for c in reader.connections if c.topic in data]
+        for conn, _, raw in reader.messages(connections=conns):
+            data[conn.topic].append(bytes(raw))
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['version'] == 9
+    assert meta['storage_identifier'] == 'mcap'
+    for topic in [*topics, '/master/controller_state', '/slave/controller_state',
+                  '/master/operator_force']:
+        assert counts.get(topic, 0) > 0, (topic, counts)
+    assert counts['/slave/remote_state'] >= len(recs['/slave/remote_state'].times) - 5
+    # Synchronization: |e1| below 0.05 rad after 4 s, from what the sides published.
+    m = _series(data['/master/joint_states'])
+    s = _series(data['/slave/joint_states'])
+    common = sorted(k for k in set(m) & set(s) if k - start >= 4e9)
+    assert len(common) > 0.9 * (duration - 4.0) * config.publish_rate
+    e1 = np.array([m[k][0] - s[k][0] for k in common])
+    assert np.max(np.abs(e1)) < 0.05, np.max(np.abs(e1))
+
+
+def test_launcher_stops_everything_and_names_a_dead_node(tmp_path: Path, kernels: None) -> None:
+    """Killing the channel makes the launcher stop the rest and exit non-zero naming it."""
+    domain = 42
+    launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration', '60',
+                                              '--domain-id', str(domain), *GATE),
+                    tmp_path / 'launcher.log')
+    with processes([launcher], domain):
+        deadline = time.monotonic() + 30.0
+        while 'running for' not in launcher.output():
+            assert launcher.running(), launcher.output()
+            assert time.monotonic() < deadline, launcher.output()
+            time.sleep(0.1)
+        kids = children_of(launcher.pid)
+        channel = [k for k in kids if 'teleop_channel.channel_node' in cmdline(k)]
+        assert channel, [cmdline(k) for k in kids]
+        import os
+        os.kill(channel[0], signal.SIGKILL)
+        code = launcher.wait(30.0)
+        out = launcher.output()
+        assert code == 3, out
+        assert "node 'channel' died" in out
+        assert all(not cmdline(k) for k in kids), 'a node outlived the launcher'
+
+
+@pytest.mark.skipif(not lmi_available(), reason='teleop_lmi.certify is not importable (branch '
+                    'lmi not merged); without it the gate refuses every configuration')
+def test_uncertified_delays_are_refused_before_any_node_starts(tmp_path: Path) -> None:
+    """A configuration whose delays the LMI does not certify never starts a node."""
+    domain = 43
+    launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration', '2',
+                                              '--domain-id', str(domain), '--set',
+                                              'channel.forward_delay=30.0', '--set',
+                                              'channel.backward_delay=30.0'),
+                    tmp_path / 'launcher.log')
+    with probe(domain) as pr, processes([launcher], domain):
+        code = launcher.wait(60.0)
+        out = launcher.output()
+        assert code == 1, out
+        assert 'NOT CERTIFIED' in out
+        assert 'started' not in out
+        assert not children_of(launcher.pid)
+        assert pr.node.get_node_names() == ['test_probe'] or 'master' not in \
+            pr.node.get_node_names()
+
+
+def test_forced_run_records_the_warning_in_the_bag(tmp_path: Path, kernels: None) -> None:
+    """--force starts an uncertified run and stores the loud warning in the bag metadata."""
+    domain = 44
+    bag = tmp_path / 'bag'
+    launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration', '2',
+                                              '--bag', str(bag), '--domain-id', str(domain),
+                                              '--force', '--set', 'channel.forward_delay=30.0'),
+                    tmp_path / 'launcher.log')
+    with processes([launcher], domain):
+        code = launcher.wait(60.0)
+    out = launcher.output()
+    assert code == 0, out
+    assert 'WARNING: FORCED RUN' in out
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    custom = meta.get('custom_data') or {}
+    assert custom.get('teleop.certified') == 'false'
+    assert 'FORCED RUN' in custom.get('teleop.warning', '')
