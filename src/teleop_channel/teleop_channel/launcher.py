@@ -175,7 +175,7 @@ def node_plan(args: argparse.Namespace, config_path: str, run_dir: Path,
         ['master', 'teleop_master.master', ros('master', '-p', f'arm:={args.arm}')],
         ['operator', 'teleop_master.operator', ros('operator', stats=False)],
     ]
-    realtime = {'master', 'slave', 'master_arm', 'slave_arm', 'channel'}
+    realtime = {'master', 'slave', 'master_arm', 'slave_arm', 'channel', 'recorder'}
     rt_env = {RT_PRIORITY_ENV: str(max(0, args.realtime_priority))}
     return [NodeProcess(name, module, argv, run_dir / f'{name}.log',
                         extra=rt_env if name in realtime else {})
@@ -293,7 +293,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--lead', type=float, default=1.0,
                    help='seconds between the start command and the scenario start t = 0')
     p.add_argument('--realtime-priority', type=int, default=10, metavar='PRIO',
-                   help='SCHED_RR priority of the side, arm and channel processes (0 = normal '
+                   help='SCHED_RR priority of the side, arm, channel and recorder processes (0 = normal '
                    'scheduling; falls back to normal without the privilege)')
     p.add_argument('--transport', choices=('UDPv4', 'SHM', 'default'), default='UDPv4',
                    help='Fast DDS builtin transport of the nodes (UDPv4: no shared-memory lock '

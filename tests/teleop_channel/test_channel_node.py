@@ -1,0 +1,101 @@
+"""The channel node alone: delay, order, stamps, and the logged run-time delay update."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from ros_harness import Proc, node_argv, probe, processes
+from sensor_msgs.msg import JointState
+from teleop_channel.cdr import JointStateCodec, decode_joint_state
+
+pytestmark = pytest.mark.ros
+
+
+def _set(pr: object, name: str, value: float) -> tuple[bool, str]:
+    client = pr.node.create_client(SetParameters, '/channel/set_parameters')  # type: ignore[attr-defined]
+    assert client.wait_for_service(timeout_sec=10.0)
+    req = SetParameters.Request()
+    req.parameters = [Parameter(name, Parameter.Type.DOUBLE, value).to_parameter_msg()]
+    fut = client.call_async(req)
+    deadline = time.monotonic() + 10.0
+    while not fut.done():
+        assert time.monotonic() < deadline, 'no answer from /channel/set_parameters'
+        time.sleep(0.02)
+    res = fut.result().results[0]
+    return res.successful, res.reason
+
+
+def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) -> None:
+    """Samples come out at stamp + T in order with their stamps; T changes only by a logged
+    parameter update, and an invalid value is refused with a reason."""
+    domain = 45
+    channel = Proc('channel', node_argv('teleop_channel.channel_node',
+                                        'channel.forward_delay:=0.05',
+                                        'channel.backward_delay:=0.02'), tmp_path / 'ch.log')
+    codec = JointStateCodec(['master_joint1', 'master_joint2'])
+    with probe(domain) as pr, processes([channel], domain):
+        out = pr.subscribe('/slave/remote_state', JointState)
+        back = pr.subscribe('/master/remote_state', JointState)
+        pub_m = pr.publisher('/master/joint_states', JointState)
+        pub_s = pr.publisher('/slave/joint_states', JointState)
+        pr.wait_for_publishers(['/slave/remote_state'], 20.0, [channel])
+        pr.wait_for(lambda: pr.node.count_subscribers('/master/joint_states') > 0, 10.0,
+                    'the channel subscribing')
+        sent: list[int] = []
+
+        def burst(n: int) -> None:
+            for i in range(n):
+                stamp = time.time_ns()
+                sent.append(stamp)
+                pub_m.publish(codec.encode(stamp, float(i), 0.0, 0.0, 0.0, 0.0, 0.0))
+                pub_s.publish(codec.encode(stamp, float(i), 0.0, 0.0, 0.0, 0.0, 0.0))
+                time.sleep(0.005)
+
+        burst(200)
+        pr.wait_for(lambda: len(out.times) >= 200 and len(back.times) >= 200, 10.0,
+                    'the delayed samples')
+        stamps = np.array([decode_joint_state(d)[0] for d in out.data[:200]])
+        assert list(stamps) == sent[:200]  # original stamps, same order, nothing lost
+        delay = (np.array(out.times[:200]) - stamps) * 1e-9
+        assert abs(np.median(delay) - 0.05) < 1e-3
+        bstamps = np.array([decode_joint_state(d)[0] for d in back.data[:200]])
+        assert abs(np.median((np.array(back.times[:200]) - bstamps) * 1e-9) - 0.02) < 1e-3
+
+        ok, reason = _set(pr, 'channel.forward_delay', -1.0)
+        assert not ok
+        assert 'channel.forward_delay' in reason
+        ok, _ = _set(pr, 'channel.forward_delay', 0.1)
+        assert ok
+        burst(100)
+        pr.wait_for(lambda: len(out.times) >= 300, 10.0, 'samples after the update')
+        stamps = np.array([decode_joint_state(d)[0] for d in out.data[200:300]])
+        assert np.all(np.diff(stamps) > 0)
+        delay = (np.array(out.times[200:300]) - stamps) * 1e-9
+        assert abs(np.median(delay) - 0.1) < 1e-3
+        code = channel.stop()
+    assert code == 0, channel.output()
+    log = channel.output()
+    assert 'parameter update: channel.forward_delay changed from 0.05 s to 0.1 s' in log
+
+
+def test_two_domains_never_see_each_other(tmp_path: Path) -> None:
+    """An operator node on one ROS_DOMAIN_ID is invisible from another."""
+    from geometry_msgs.msg import WrenchStamped
+
+    operator = Proc('operator', node_argv('teleop_master.operator', 'start_time_ns:=0'),
+                    tmp_path / 'op.log')
+    with probe(46) as same, probe(47) as other, processes([operator], 46):
+        seen = same.subscribe('/master/operator_force', WrenchStamped)
+        unseen = other.subscribe('/master/operator_force', WrenchStamped)
+        same.wait_for(lambda: len(seen.times) > 50, 20.0, 'operator_force in its own domain')
+        time.sleep(1.0)
+        assert not unseen.times
+        assert other.node.count_publishers('/master/operator_force') == 0
+        assert 'operator' not in other.node.get_node_names()
+        code = operator.stop()
+    assert code == 0, operator.output()

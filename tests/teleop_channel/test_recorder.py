@@ -1,0 +1,57 @@
+"""The recorder: raw bytes into an MCAP bag that is complete after SIGINT or SIGTERM."""
+
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from ros_harness import Proc, node_argv, probe, processes
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from teleop_channel.cdr import JointStateCodec, decode_joint_state
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.mark.parametrize(('sig', 'domain'), [(signal.SIGINT, 48), (signal.SIGTERM, 50)])
+def test_bag_is_closed_cleanly_and_complete(tmp_path: Path, sig: int, domain: int) -> None:
+    """Every message received before the signal is in the bag, which opens with rosbags."""
+    bag = tmp_path / 'bag'
+    rec = Proc('recorder', node_argv('teleop_channel.recorder', f'bag:={bag}',
+                                     'custom_data:=["run=test"]', config=None),
+               tmp_path / 'rec.log')
+    codec = JointStateCodec(['a', 'b'])
+    n = 500
+    with probe(domain) as pr, processes([rec], domain):
+        js = pr.publisher('/master/joint_states', JointState)
+        cs = pr.publisher('/slave/controller_state', Float64MultiArray)
+        pr.wait_for(lambda: pr.node.count_subscribers('/master/joint_states') > 0
+                    and pr.node.count_subscribers('/slave/controller_state') > 0, 20.0,
+                    'the recorder subscribing', )
+        for i in range(n):
+            js.publish(codec.encode(1_000_000 * (i + 1), float(i), 0.0, 0.0, 0.0, 0.0, 0.0))
+            if i % 10 == 0:
+                cs.publish(Float64MultiArray(data=[float(i)]))
+            time.sleep(0.001)
+        time.sleep(1.0)  # let the last samples arrive before the signal
+        rec.send(sig)
+        code = rec.wait(15.0)
+    assert code == 0, rec.output()
+    from rosbags.rosbag2 import Reader
+
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        conns = [c for c in reader.connections if c.topic == '/master/joint_states']
+        stamps = [decode_joint_state(bytes(raw))[0] for _, _, raw in reader.messages(conns)]
+    assert counts['/master/joint_states'] == n
+    assert counts['/slave/controller_state'] == n // 10
+    assert stamps == [1_000_000 * (i + 1) for i in range(n)]
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['version'] == 9
+    assert meta['custom_data'] == {'run': 'test'}
+    for topic in meta['topics_with_message_count']:
+        qos = topic['topic_metadata']['offered_qos_profiles']
+        assert qos and qos[0]['reliability'] == 'reliable'

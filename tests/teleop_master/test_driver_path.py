@@ -1,0 +1,55 @@
+"""The ``driver`` arm backend end to end: side nodes plus stand-alone arm_sim nodes over topics."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from ros_harness import CONFIG, Proc, launcher_argv, lmi_available, processes
+from teleop_channel.cdr import decode_joint_state
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def test_driver_backend_with_arm_sim_synchronizes(tmp_path: Path, kernels: None) -> None:
+    """Effort commands and joint_states cross DDS every millisecond and the slave still follows.
+
+    The controller is sampled at the command rate (1 kHz, plus a DDS round trip) instead of at
+    timing.dt, so this runs the low gain preset: PAPER_NOTES puts the sampling limit near
+    1.3 ms at k = 100 and 0.4 ms at k = 300 (the measured limits are in the README).
+    """
+    domain, duration = 49, 8.0
+    bag = tmp_path / 'bag'
+    gate = [] if lmi_available() else ['--force']
+    launcher = Proc('launcher', launcher_argv(
+        '--config', str(CONFIG), '--duration', str(duration), '--bag', str(bag), '--arm',
+        'driver', '--gains', 'low', '--domain-id', str(domain), *gate), tmp_path / 'l.log')
+    with processes([launcher], domain):
+        code = launcher.wait(duration + 50.0)
+    out = launcher.output()
+    assert code == 0, out
+    report = json.loads((bag / 'teleop_run.json').read_text())
+    for arm in ('master_arm', 'slave_arm'):
+        st = report['nodes'][arm]
+        assert st['rejected'] == 0
+        assert st['commands']['rate_hz'] > 900, st
+    for side in ('master', 'slave'):
+        assert report['nodes'][side]['arm'] == 'driver'
+        assert report['nodes'][side]['remote']['lost'] == 0
+    from rosbags.rosbag2 import Reader
+
+    start = report['start_time_ns']
+    series: dict[str, dict[int, float]] = {'/master/joint_states': {}, '/slave/joint_states': {}}
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic in series]
+        for conn, _, raw in reader.messages(connections=conns):
+            stamp, q, _, _ = decode_joint_state(bytes(raw))
+            series[conn.topic][stamp] = q[0]
+    m, s = series['/master/joint_states'], series['/slave/joint_states']
+    common = sorted(k for k in set(m) & set(s) if 4e9 <= k - start <= duration * 1e9)
+    assert len(common) > 0.9 * (duration - 4.0) * 1000
+    e1 = np.abs(np.array([m[k] - s[k] for k in common]))
+    assert np.mean(e1) < 0.05, np.mean(e1)
+    assert np.percentile(e1, 95) < 0.05, np.percentile(e1, 95)
