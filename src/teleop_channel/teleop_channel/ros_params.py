@@ -19,6 +19,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from teleop_core.config import TeleopConfig, build_config
@@ -61,6 +62,14 @@ def descriptor(spec: ParamSpec, *, read_only: bool = True) -> ParameterDescripto
     return d
 
 
+def _declare(node: Node, name: str, value: Any, desc: ParameterDescriptor) -> None:
+    try:
+        node.declare_parameter(name, value, desc)
+    except (InvalidParameterValueException, InvalidParameterTypeException) as exc:
+        msg = f"parameter '{name}' refused: {exc} (expected {desc.description})"
+        raise NodeConfigError(msg) from exc
+
+
 def _value(node: Node, name: str) -> Any:
     return node.get_parameter(name).value
 
@@ -75,8 +84,8 @@ def declare_scenario(node: Node, *, writable: Iterable[str] = ()) -> TeleopConfi
     """
     writable = set(writable)
     for name, spec in SCHEMA.items():
-        node.declare_parameter(name, _ROS_TYPE[spec.kind][1],
-                               descriptor(spec, read_only=name not in writable))
+        _declare(node, name, _ROS_TYPE[spec.kind][1],
+                 descriptor(spec, read_only=name not in writable))
     raw = {}
     for name in SCHEMA:
         value = _value(node, name)
@@ -92,7 +101,7 @@ def declare_node_params(node: Node, params: Sequence[NodeParam]) -> dict[str, Pa
     """
     out: dict[str, ParamValue] = {}
     for p in params:
-        node.declare_parameter(p.spec.name, p.default, descriptor(p.spec, read_only=p.read_only))
+        _declare(node, p.spec.name, p.default, descriptor(p.spec, read_only=p.read_only))
         value = _value(node, p.spec.name)
         if isinstance(value, (list, tuple)):
             value = list(value)
