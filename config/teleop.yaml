@@ -88,3 +88,28 @@
       initial:
         position: [0.7853981633974483, 0.3141592653589793]      # [0.25 pi, 0.1 pi] rad
         velocity: [0.0, 0.0]
+
+# ---- Node-only settings (declared in src/teleop_channel/teleop_channel/node_params.py) ----------
+# The values below are the defaults; a section may be left out. teleop-launch passes arm,
+# start_time_ns, stats_file and bag itself. Topic names are relative (resolved in the node's
+# namespace, the root by default).
+/master:
+  ros__parameters:
+    arm: sim                        # sim: built-in arm model | driver: external arm over topics
+    loop_rate: 1000.0               # Hz; catch-up timer (the arm and controller step at timing.dt)
+    controller_state_rate: 50.0     # Hz
+    qos:
+      reliability: reliable         # reliable | best_effort (all data topics)
+      depth: 1000                   # keep-last history, messages
+/slave:
+  ros__parameters:
+    arm: sim
+    loop_rate: 1000.0
+    controller_state_rate: 50.0
+/channel:
+  ros__parameters:
+    delivery_lead: 0.0002           # s; published this much before stamp + T (one DDS hop)
+/operator:
+  ros__parameters:
+    publish_rate: 100.0             # Hz; master/operator_force
+    frame_id: master_base

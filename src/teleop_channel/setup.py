@@ -20,6 +20,10 @@ setup(
     description='Delayed channel and recorder of the bilateral teleoperator.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'channel = teleop_channel.channel_node:main',
+            'recorder = teleop_channel.recorder:main',
+            'teleop-launch = teleop_channel.launcher:main',
+        ],
     },
 )

@@ -7,6 +7,7 @@
   <maintainer email="teleop@example.org">teleop maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>teleop_core</exec_depend>
+  <exec_depend>teleop_channel</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -20,6 +20,10 @@ setup(
     description='Master side nodes of the bilateral teleoperator.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'master = teleop_master.master:main',
+            'operator = teleop_master.operator:main',
+            'arm_sim = teleop_master.arm_sim:main',
+        ],
     },
 )

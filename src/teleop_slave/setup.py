@@ -20,6 +20,9 @@ setup(
     description='Slave side nodes of the bilateral teleoperator.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'slave = teleop_slave.slave:main',
+            'arm_sim = teleop_slave.arm_sim:main',
+        ],
     },
 )

@@ -164,16 +164,17 @@ def node_plan(args: argparse.Namespace, config_path: str, run_dir: Path,
     entries = [
         ['recorder', 'teleop_channel.recorder',
          ros('recorder', '-p', f'bag:={bag}', '-p',
-             'custom_data:=' + json.dumps(list(custom_data) or ['']), stats=False)],
+             'custom_data:=' + json.dumps(list(custom_data) or ['']))],
         ['channel', 'teleop_channel.channel_node', ros('channel')],
     ]
     if args.arm == 'driver':
-        entries += [['master_arm', 'teleop_master.arm_sim', ros('master_arm')],
-                    ['slave_arm', 'teleop_slave.arm_sim', ros('slave_arm')]]
+        latency = ['-p', f'command_latency:={float(args.arm_latency)!r}']
+        entries += [['master_arm', 'teleop_master.arm_sim', ros('master_arm', *latency)],
+                    ['slave_arm', 'teleop_slave.arm_sim', ros('slave_arm', *latency)]]
     entries += [
         ['slave', 'teleop_slave.slave', ros('slave', '-p', f'arm:={args.arm}')],
         ['master', 'teleop_master.master', ros('master', '-p', f'arm:={args.arm}')],
-        ['operator', 'teleop_master.operator', ros('operator', stats=False)],
+        ['operator', 'teleop_master.operator', ros('operator')],
     ]
     realtime = {'master', 'slave', 'master_arm', 'slave_arm', 'channel', 'recorder'}
     rt_env = {RT_PRIORITY_ENV: str(max(0, args.realtime_priority))}
@@ -285,6 +286,8 @@ def _parser() -> argparse.ArgumentParser:
                    help='start even when the delays are not certified (loud warning, recorded)')
     p.add_argument('--arm', choices=('sim', 'driver'), default='sim',
                    help="arm backend: built-in model, or 'driver' with one arm_sim per side")
+    p.add_argument('--arm-latency', type=float, default=0.0, metavar='S',
+                   help="extra command latency of the arm_sim nodes (with --arm driver)")
     p.add_argument('--set', action='append', metavar='NAME=VALUE',
                    help='override a scenario parameter (repeatable)')
     p.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID (default: a random one, 1-39)')
@@ -332,6 +335,8 @@ def _link_summary(run_dir: Path) -> dict[str, Any]:
                       f"{e['max']:.3f} ms")
         else:
             print(f'  {name:10s} cpu {cpu:5.2f}')
+    total = sum(st.get('cpu', {}).get('cpu_share', 0.0) for st in out.values())
+    print(f'  total      cpu {total:5.2f} cores (CPU time / wall time of each node, summed)')
     return out
 
 

@@ -156,6 +156,7 @@ def operator_params() -> list[NodeParam]:
         _topic('operator_force', 'operator force, geometry_msgs/WrenchStamped',
                'master/operator_force'),
         *_qos(),
+        _stats(),
     ]
 
 
@@ -176,4 +177,5 @@ def recorder_params() -> list[NodeParam]:
         NodeParam(ParamSpec('custom_data', Kind.STRING_ARRAY, "entries 'key=value' stored in "
                             "the bag metadata's custom_data"), ['']),
         *_qos(),
+        _stats(),
     ]

@@ -16,7 +16,7 @@ from teleop_channel.node_params import operator_params
 from teleop_channel.ros_params import StartTime, declare_node_params, declare_scenario
 from teleop_channel.runner import run_node
 from teleop_channel.side_node import to_time
-from teleop_channel.wire import make_qos, ros_clock_ns
+from teleop_channel.wire import CpuClock, RateStats, make_qos, ros_clock_ns, write_stats
 
 __all__ = ['OperatorNode', 'main']
 
@@ -32,6 +32,8 @@ class OperatorNode(Node):
         assert isinstance(start, int)
         self._start = StartTime(self, start)
         self._now = ros_clock_ns(self)
+        self._cpu = CpuClock()
+        self._pubs = RateStats()
         self._msg = WrenchStamped()
         self._msg.header.frame_id = str(p['frame_id'])
         self._pub = self.create_publisher(WrenchStamped, str(p['topics.operator_force']),
@@ -50,6 +52,13 @@ class OperatorNode(Node):
         self._msg.wrench.force.x = float(self.config.operator.force_at((now - self._start.ns)
                                                                        * 1e-9))
         self._pub.publish(self._msg)
+        self._pubs.mark(now)
+
+    def close(self) -> None:
+        """Write the statistics file."""
+        write_stats(str(self.get_parameter('stats_file').value),
+                    {'node': 'operator', 'published': self._pubs.to_dict(),
+                     'cpu': self._cpu.to_dict()})
 
 
 def main(args: Sequence[str] | None = None) -> int:

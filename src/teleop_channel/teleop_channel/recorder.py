@@ -31,7 +31,7 @@ from teleop_channel.errors import NodeConfigError
 from teleop_channel.node_params import recorder_params
 from teleop_channel.ros_params import declare_node_params
 from teleop_channel.runner import run_node
-from teleop_channel.wire import CpuClock, make_qos
+from teleop_channel.wire import CpuClock, make_qos, write_stats
 
 __all__ = ['RecorderNode', 'bag_qos', 'main']
 
@@ -112,6 +112,8 @@ class RecorderNode(Node):
             self.writer.close()
             total = sum(self.counts.values())
             cpu = self._cpu.to_dict()
+            write_stats(str(self.get_parameter('stats_file').value),
+                        {'node': 'recorder', 'messages': dict(self.counts), 'cpu': cpu})
             print(f'[recorder] {total} messages on {len(self.counts)} topics, bag closed '
                   f"(cpu share {cpu['cpu_share']:.2f})", flush=True)
 

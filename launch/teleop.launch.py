@@ -1,0 +1,93 @@
+"""ROS 2 launch file: the same nodes with the same parameters as ``teleop-launch``.
+
+For machines with a full ROS 2 install (``ros2 launch``, ``launch_ros``; not installable in this
+workspace's venv, where ``teleop-launch`` does the same job)::
+
+    ros2 launch launch/teleop.launch.py config:=config/teleop.yaml gains:=baseline bag:=run1
+
+The LMI gate runs first, as in ``teleop-launch``: uncertified delays stop the launch unless
+``force:=true``. Without the launcher's after-discovery handshake, every timed node gets the same
+``start_time_ns`` = launch time + ``startup`` seconds.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+_DEFAULT_CONFIG = str(Path(__file__).resolve().parent.parent / 'config' / 'teleop.yaml')
+
+
+def _nodes(context: Any) -> list[Node]:
+    """Certify the delays, then describe every node process."""
+    from teleop_channel.launcher import certify_config
+    from teleop_core.config import load_config
+
+    arg = {name: LaunchConfiguration(name).perform(context)
+           for name in ('config', 'gains', 'arm', 'bag', 'force', 'startup',
+                        'realtime_priority', 'transport')}
+    config = load_config(arg['config'], gains=arg['gains'] or None)
+    gate = certify_config(config)
+    forced = arg['force'].lower() in ('1', 'true', 'yes')
+    if not gate.certified and not forced:
+        msg = f'the configured delays are not certified: {gate.message} (force:=true to run)'
+        raise RuntimeError(msg)
+    start_ns = time.time_ns() + round(float(arg['startup']) * 1e9)
+    shared: list[Any] = [arg['config'], {'gains': config.gains}]
+    timed = [*shared, {'start_time_ns': start_ns}]
+    rt_env = {'TELEOP_RT_PRIORITY': arg['realtime_priority'],
+              'FASTDDS_BUILTIN_TRANSPORTS': arg['transport']}
+    custom = [f'teleop.gains={config.gains}', f'teleop.certified={str(gate.certified).lower()}',
+              f'teleop.certificate={gate.message}']
+    if not gate.certified:
+        custom.append('teleop.warning=WARNING: FORCED RUN: the configured delays are NOT '
+                      'certified by the LMI gate')
+    nodes = [
+        Node(package='teleop_channel', executable='recorder', name='recorder',
+             parameters=[{'bag': arg['bag'], 'custom_data': custom}], additional_env=rt_env,
+             output='screen'),
+        Node(package='teleop_channel', executable='channel', name='channel',
+             parameters=shared, additional_env=rt_env, output='screen'),
+        Node(package='teleop_slave', executable='slave', name='slave',
+             parameters=[*timed, {'arm': arg['arm']}], additional_env=rt_env, output='screen'),
+        Node(package='teleop_master', executable='master', name='master',
+             parameters=[*timed, {'arm': arg['arm']}], additional_env=rt_env, output='screen'),
+        Node(package='teleop_master', executable='operator', name='operator',
+             parameters=timed, output='screen'),
+    ]
+    if arg['arm'] == 'driver':
+        nodes += [
+            Node(package='teleop_master', executable='arm_sim', name='master_arm',
+                 parameters=timed, additional_env=rt_env, output='screen'),
+            Node(package='teleop_slave', executable='arm_sim', name='slave_arm',
+                 parameters=timed, additional_env=rt_env, output='screen'),
+        ]
+    return nodes
+
+
+def generate_launch_description() -> LaunchDescription:
+    """Launch arguments and the nodes."""
+    args = [
+        DeclareLaunchArgument('config', default_value=_DEFAULT_CONFIG,
+                              description='ROS 2 parameter file of the scenario'),
+        DeclareLaunchArgument('gains', default_value='',
+                              description="gain preset (low | baseline | high); '' = the file's"),
+        DeclareLaunchArgument('arm', default_value='sim', description='sim | driver'),
+        DeclareLaunchArgument('bag', default_value='teleop_bag',
+                              description='directory of the new bag (must not exist)'),
+        DeclareLaunchArgument('force', default_value='false',
+                              description='run even when the delays are not certified'),
+        DeclareLaunchArgument('startup', default_value='5.0',
+                              description='seconds from launch to the scenario start'),
+        DeclareLaunchArgument('realtime_priority', default_value='10',
+                              description='SCHED_RR priority of the timed nodes (0 = normal)'),
+        DeclareLaunchArgument('transport', default_value='UDPv4',
+                              description='Fast DDS builtin transport (UDPv4 | SHM | DEFAULT)'),
+    ]
+    return LaunchDescription([*args, OpaqueFunction(function=_nodes)])
