@@ -96,7 +96,7 @@
 /master:
   ros__parameters:
     arm: sim                        # sim: built-in arm model | driver: external arm over topics
-    loop_rate: 1000.0               # Hz; catch-up timer (the arm and controller step at timing.dt)
+    loop_rate: 500.0                # Hz; catch-up timer (arm and controller step at timing.dt)
     controller_state_rate: 50.0     # Hz
     qos:
       reliability: reliable         # reliable | best_effort (all data topics)
@@ -104,7 +104,7 @@
 /slave:
   ros__parameters:
     arm: sim
-    loop_rate: 1000.0
+    loop_rate: 500.0
     controller_state_rate: 50.0
 /channel:
   ros__parameters:

@@ -81,7 +81,8 @@ def side_params(side: Side) -> list[NodeParam]:
         _start(),
         NodeParam(ParamSpec('loop_rate', _D, 'rate of the catch-up timer that advances the '
                             'stepper by the steps the clock says are due (the arm and controller '
-                            'still step at timing.dt)', 'Hz', low=1.0, high=100000.0), 1000.0),
+                            'still step at timing.dt; every arriving input also catches up)',
+                            'Hz', low=1.0, high=100000.0), 500.0),
         NodeParam(ParamSpec('controller_state_rate', _D, 'rate of controller_state; rounded to '
                             'a whole number of joint_states periods', 'Hz', low=0.0,
                             low_open=True, high=100000.0), 50.0),
@@ -108,7 +109,8 @@ def arm_sim_params(side: Side) -> list[NodeParam]:
     params = [
         _start(),
         NodeParam(ParamSpec('loop_rate', _D, 'rate of the catch-up timer integrating the arm at '
-                            'timing.dt', 'Hz', low=1.0, high=100000.0), 1000.0),
+                            'timing.dt (every arriving command also catches up)', 'Hz', low=1.0,
+                            high=100000.0), 500.0),
         NodeParam(ParamSpec('command_latency', _D, 'extra latency added to every received '
                             'command before it acts (to measure the stability margin)', 's',
                             low=0.0, high=1.0), 0.0),
