@@ -61,14 +61,14 @@ def _cpu_seconds(pid: int) -> float:
 
 
 def _name(cmd: str) -> str:
-    module = cmd.split(' -m ', 1)[1].split()[0] if ' -m ' in cmd else cmd
+    module = cmd.split(' -m ', 1)[1].split(maxsplit=1)[0] if ' -m ' in cmd else cmd
     return {'teleop_master.master': 'master', 'teleop_slave.slave': 'slave',
             'teleop_channel.channel_node': 'channel', 'teleop_channel.recorder': 'recorder',
             'teleop_master.operator': 'operator', 'teleop_master.arm_sim': 'master_arm',
             'teleop_slave.arm_sim': 'slave_arm'}.get(module, module)
 
 
-def run(duration: float, gains: str | None, arm: str, latency: float, domain: int,
+def run(duration: float, gains: str | None, arm: str, latency: float, *, domain: int,
         extra: list[str]) -> dict[str, Any]:
     """One launcher run; returns the run report plus the steady-state CPU shares."""
     tmp = Path(tempfile.mkdtemp(prefix='bench-ros-'))
@@ -80,7 +80,7 @@ def run(duration: float, gains: str | None, arm: str, latency: float, domain: in
         argv += ['--gains', gains]
     log = tmp / 'launcher.log'
     with log.open('wb') as out:
-        proc = subprocess.Popen(argv, env=_env(), stdout=out, stderr=subprocess.STDOUT,  # noqa: S603
+        proc = subprocess.Popen(argv, env=_env(), stdout=out, stderr=subprocess.STDOUT,
                                 start_new_session=True)
     try:
         while b'running for' not in log.read_bytes():
@@ -103,7 +103,7 @@ def run(duration: float, gains: str | None, arm: str, latency: float, domain: in
     text = log.read_text()
     if proc.returncode != 0:
         raise RuntimeError(f'launcher exit {proc.returncode}:\n{text}')
-    report = json.loads((bag / 'teleop_run.json').read_text())
+    report: dict[str, Any] = json.loads((bag / 'teleop_run.json').read_text())
     report['steady_cpu'] = {_name(kids[p]): (c1[p] - c0[p]) / (w1 - w0) for p in kids}
     report['launcher_output'] = text
     return report
@@ -150,12 +150,12 @@ def driver_sweep(duration: float, domain: int, extra: list[str]) -> None:
           f"{'peak':>6s} {'settle':>7s}  verdict")
     for gains in ('low', 'baseline', 'high'):
         for latency in (0.0, 0.001, 0.002, 0.005):
-            rep = run(duration, gains, 'driver', latency, domain, extra)
+            rep = run(duration, gains, 'driver', latency, domain=domain, extra=extra)
             m = rep['metrics']
             settled = m['settling_time'] is not None
             stable = settled and m['rms_tau_m1'] < 0.5 * 200.0
             print(f'{gains:9s} {latency * 1e3:10.1f} {m["mean_abs_e1"]:9.4f} '
-                  f'{m["rms_tau_m1"]:8.2f} {m["peak_tau_m1"]:6.1f} {str(m["settling_time"]):>7s}'
+                  f'{m["rms_tau_m1"]:8.2f} {m["peak_tau_m1"]:6.1f} {m["settling_time"]!s:>7s}'
                   f"  {'stable' if stable else 'NOT stable'}", flush=True)
 
 
@@ -174,7 +174,7 @@ def main() -> None:
     if args.driver_sweep:
         driver_sweep(min(args.duration, 8.0), args.domain_id, extra)
         return
-    report = run(args.duration, args.gains, args.arm, 0.0, args.domain_id, extra)
+    report = run(args.duration, args.gains, args.arm, 0.0, domain=args.domain_id, extra=extra)
     _print(report)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2))

@@ -16,19 +16,19 @@ import time
 from pathlib import Path
 from typing import Any
 
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+from teleop_channel.launcher import certify_config
+
+from launch import LaunchDescription
+from teleop_core.config import load_config
 
 _DEFAULT_CONFIG = str(Path(__file__).resolve().parent.parent / 'config' / 'teleop.yaml')
 
 
 def _nodes(context: Any) -> list[Node]:
     """Certify the delays, then describe every node process."""
-    from teleop_channel.launcher import certify_config
-    from teleop_core.config import load_config
-
     arg = {name: LaunchConfiguration(name).perform(context)
            for name in ('config', 'gains', 'arm', 'bag', 'force', 'startup',
                         'realtime_priority', 'transport')}

@@ -8,6 +8,7 @@ then stop them with SIGINT and check their exit codes. Every test uses its own
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -19,6 +20,15 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental.events_executor import EventsExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.utilities import try_shutdown
+from teleop_core.stepper import ArmStepper, SideStepper
+
+from teleop_core.config import Side, load_config
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIG = REPO / 'config' / 'teleop.yaml'
@@ -48,7 +58,7 @@ class Proc:
     def start(self, env: dict[str, str]) -> None:
         """Start it."""
         with self.log.open('wb') as out:
-            self.popen = subprocess.Popen(self.argv, env=env, stdout=out,  # noqa: S603
+            self.popen = subprocess.Popen(self.argv, env=env, stdout=out,
                                           stderr=subprocess.STDOUT, start_new_session=True)
 
     @property
@@ -67,10 +77,8 @@ class Proc:
 
     def send(self, sig: int) -> None:
         """Send ``sig`` to its process group."""
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(self.pid, sig)
-        except ProcessLookupError:
-            pass
 
     def wait(self, timeout: float) -> int | None:
         """Exit code, or None if it is still running after ``timeout``."""
@@ -132,10 +140,6 @@ class Probe:
     """An rclpy node in the test process, on its own context and domain, spinning in a thread."""
 
     def __init__(self, domain_id: int, name: str = 'test_probe'):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.experimental import EventsExecutor
-
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(name, context=self.context)
@@ -153,8 +157,6 @@ class Probe:
 
     def subscribe(self, topic: str, msg_type: Any, depth: int = 1000) -> Received:
         """Record every message on ``topic`` (raw bytes, receive time)."""
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-
         rec = Received()
         self.topics[topic] = rec
 
@@ -168,9 +170,7 @@ class Probe:
         return rec
 
     def publisher(self, topic: str, msg_type: Any, depth: int = 1000) -> Any:
-        """A reliable publisher on ``topic``."""
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-
+        """Create a reliable publisher on ``topic``."""
         with self._lock:
             return self.node.create_publisher(
                 msg_type, topic, QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE))
@@ -195,18 +195,16 @@ class Probe:
 
     def close(self) -> None:
         """Stop spinning and shut the context down."""
-        import rclpy
-
         self._stop = True
         self._thread.join(timeout=2.0)
         self.executor.shutdown()
         self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        try_shutdown(context=self.context)
 
 
 @contextmanager
 def probe(domain_id: int) -> Iterator[Probe]:
-    """A :class:`Probe`, closed on exit."""
+    """Open a :class:`Probe`, closed on exit."""
     p = Probe(domain_id)
     try:
         yield p
@@ -217,7 +215,7 @@ def probe(domain_id: int) -> Iterator[Probe]:
 def lmi_available() -> bool:
     """Whether ``teleop_lmi.certify`` can be imported (the launcher's gate)."""
     try:
-        from teleop_lmi import certify  # type: ignore[attr-defined]  # noqa: F401
+        from teleop_lmi import certify  # type: ignore[attr-defined]  # noqa: F401, PLC0415
     except ImportError:
         return False
     return True
@@ -254,9 +252,6 @@ def cmdline(pid: int) -> str:
 
 def warm_kernels() -> None:
     """Compile or load the numba kernels once, so node processes find them in the disk cache."""
-    from teleop_core.config import Side, load_config
-    from teleop_core.stepper import ArmStepper, SideStepper
-
     config = load_config(CONFIG)
     SideStepper(config, Side.MASTER, builtin_operator=False).advance(1)
     SideStepper(config, Side.SLAVE).control((0.0, 0.0), (0.0, 0.0))

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from ros_harness import Proc, node_argv, probe, processes
@@ -31,8 +32,10 @@ def _set(pr: object, name: str, value: float) -> tuple[bool, str]:
 
 
 def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) -> None:
-    """Samples come out at stamp + T in order with their stamps; T changes only by a logged
-    parameter update, and an invalid value is refused with a reason."""
+    """Samples come out at stamp + T, in order, with their own stamps.
+
+    T changes only by a logged parameter update, and an invalid value is refused with a reason.
+    """
     domain = 45
     channel = Proc('channel', node_argv('teleop_channel.channel_node',
                                         'channel.forward_delay:=0.05',
@@ -85,8 +88,6 @@ def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) 
 
 def test_two_domains_never_see_each_other(tmp_path: Path) -> None:
     """An operator node on one ROS_DOMAIN_ID is invisible from another."""
-    from geometry_msgs.msg import WrenchStamped
-
     operator = Proc('operator', node_argv('teleop_master.operator', 'start_time_ns:=0'),
                     tmp_path / 'op.log')
     with probe(46) as same, probe(47) as other, processes([operator], 46):

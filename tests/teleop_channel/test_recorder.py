@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 from ros_harness import Proc, node_argv, probe, processes
+from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from teleop_channel.cdr import JointStateCodec, decode_joint_state
@@ -28,9 +29,10 @@ def test_bag_is_closed_cleanly_and_complete(tmp_path: Path, sig: int, domain: in
     with probe(domain) as pr, processes([rec], domain):
         js = pr.publisher('/master/joint_states', JointState)
         cs = pr.publisher('/slave/controller_state', Float64MultiArray)
-        pr.wait_for(lambda: pr.node.count_subscribers('/master/joint_states') > 0
-                    and pr.node.count_subscribers('/slave/controller_state') > 0, 20.0,
-                    'the recorder subscribing', )
+        def subscribed() -> bool:
+            return all(pr.node.count_subscribers(t) > 0
+                       for t in ('/master/joint_states', '/slave/controller_state'))
+        pr.wait_for(subscribed, 20.0, 'the recorder subscribing')
         for i in range(n):
             js.publish(codec.encode(1_000_000 * (i + 1), float(i), 0.0, 0.0, 0.0, 0.0, 0.0))
             if i % 10 == 0:
@@ -40,8 +42,6 @@ def test_bag_is_closed_cleanly_and_complete(tmp_path: Path, sig: int, domain: in
         rec.send(sig)
         code = rec.wait(15.0)
     assert code == 0, rec.output()
-    from rosbags.rosbag2 import Reader
-
     with Reader(bag) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
         conns = [c for c in reader.connections if c.topic == '/master/joint_states']
@@ -54,4 +54,5 @@ def test_bag_is_closed_cleanly_and_complete(tmp_path: Path, sig: int, domain: in
     assert meta['custom_data'] == {'run': 'test'}
     for topic in meta['topics_with_message_count']:
         qos = topic['topic_metadata']['offered_qos_profiles']
-        assert qos and qos[0]['reliability'] == 'reliable'
+        assert qos
+        assert qos[0]['reliability'] == 'reliable'

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import signal
 import time
@@ -21,9 +22,11 @@ from ros_harness import (
     probe,
     processes,
 )
+from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from teleop_channel.cdr import decode_joint_state
+
 from teleop_core.config import load_config
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -87,8 +90,6 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
     # The launcher printed the run's metrics.
     assert re.search(r'mean_abs_e1\s+[0-9.]+', out), out
     # The bag opens with rosbags and holds every topic.
-    from rosbags.rosbag2 import Reader
-
     data: dict[str, list[bytes]] = {'/master/joint_states': [], '/slave/joint_states': []}
     with Reader(bag) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
@@ -129,7 +130,6 @@ def test_launcher_stops_everything_and_names_a_dead_node(tmp_path: Path, kernels
         kids = children_of(launcher.pid)
         channel = [k for k in kids if 'teleop_channel.channel_node' in cmdline(k)]
         assert channel, [cmdline(k) for k in kids]
-        import os
         os.kill(channel[0], signal.SIGKILL)
         code = launcher.wait(30.0)
         out = launcher.output()

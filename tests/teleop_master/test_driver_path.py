@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from ros_harness import CONFIG, Proc, launcher_argv, lmi_available, processes
+from rosbags.rosbag2 import Reader
 from teleop_channel.cdr import decode_joint_state
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -38,8 +39,6 @@ def test_driver_backend_with_arm_sim_synchronizes(tmp_path: Path, kernels: None)
     for side in ('master', 'slave'):
         assert report['nodes'][side]['arm'] == 'driver'
         assert report['nodes'][side]['remote']['lost'] == 0
-    from rosbags.rosbag2 import Reader
-
     start = report['start_time_ns']
     series: dict[str, dict[int, float]] = {'/master/joint_states': {}, '/slave/joint_states': {}}
     with Reader(bag) as reader:

@@ -13,6 +13,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 @pytest.fixture(scope='session')
 def kernels() -> None:
     """Compile or load the numba kernels before any node process needs them."""
-    from ros_harness import warm_kernels
+    from ros_harness import warm_kernels  # noqa: PLC0415 - importable once sys.path is set
 
     warm_kernels()

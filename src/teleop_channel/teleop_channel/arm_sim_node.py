@@ -18,7 +18,6 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from teleop_core.config import Side
 from teleop_core.errors import SampleError
 from teleop_core.stepper import ArmStepper
 
@@ -26,7 +25,8 @@ from teleop_channel.cdr import JointStateCodec
 from teleop_channel.node_params import arm_sim_params
 from teleop_channel.ros_params import StartTime, declare_node_params, declare_scenario
 from teleop_channel.runner import run_node
-from teleop_channel.wire import ros_clock_ns, CpuClock, RateStats, make_qos, write_stats
+from teleop_channel.wire import CpuClock, RateStats, log, make_qos, ros_clock_ns, write_stats
+from teleop_core.config import Side
 
 __all__ = ['ArmSimNode', 'main']
 
@@ -68,7 +68,7 @@ class ArmSimNode(Node):
         loop = p['loop_rate']
         assert isinstance(loop, float)
         self.create_timer(1.0 / loop, self._on_tick)
-        self.get_logger().info(f'{side.value} arm simulator, command latency {latency * 1e3:g} ms')
+        log(self).info(f'{side.value} arm simulator, command latency {latency * 1e3:g} ms')
 
     def _catch_up(self, now: int) -> None:
         k_due = (now - self._start.ns) // self._h_ns
@@ -105,7 +105,7 @@ class ArmSimNode(Node):
         data = list(msg.data)
         if len(data) != 2:
             self.rejected += 1
-            self.get_logger().error(f'effort command must have 2 elements, got {len(data)}',
+            log(self).error(f'effort command must have 2 elements, got {len(data)}',
                                     throttle_duration_sec=1.0)
             return
         self._commands.mark(now)
@@ -114,7 +114,7 @@ class ArmSimNode(Node):
                 self.arm.command(data)
             except SampleError as exc:
                 self.rejected += 1
-                self.get_logger().error(str(exc), throttle_duration_sec=1.0)
+                log(self).error(str(exc), throttle_duration_sec=1.0)
         else:
             self._pending.append((now + self._latency_ns, data))
 

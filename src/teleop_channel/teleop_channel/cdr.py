@@ -1,5 +1,6 @@
-"""Hand-rolled CDR (XCDR1, little endian) for the hot topics, so that nodes publish and take
-``sensor_msgs/JointState`` as bytes without building Python message objects.
+"""Hand-rolled CDR (XCDR1, little endian) of ``sensor_msgs/JointState`` for the hot topics.
+
+Nodes publish and take JointState as bytes without building Python message objects.
 
 rclpy spends tens of microseconds converting a JointState to and from Python; at 1 kHz per
 topic that is a large share of a core. The layout is the standard one (alignment relative to
@@ -31,7 +32,7 @@ def _string(buf: bytearray, text: str) -> None:
     buf.extend(raw)
 
 
-def encode_joint_state(stamp_ns: int, frame_id: str, names: Sequence[str],
+def encode_joint_state(stamp_ns: int, frame_id: str, names: Sequence[str],  # noqa: PLR0917
                        position: Sequence[float], velocity: Sequence[float],
                        effort: Sequence[float]) -> bytes:
     """Serialize a JointState (reference encoder; :class:`JointStateCodec` is the fast path)."""
@@ -122,9 +123,10 @@ class JointStateCodec:
             off += 16
         return out[0], out[1], out[2]
 
-    def encode(self, stamp_ns: int, q0: float, q1: float, qd0: float, qd1: float, tau0: float,
+    def encode(self, stamp_ns: int, q0: float, q1: float, qd0: float, qd1: float,  # noqa: PLR0917
+               tau0: float,
                tau1: float) -> bytes:
-        """Serialized JointState with these values."""
+        """Return the serialized JointState with these values."""
         buf = self._template
         _STAMP.pack_into(buf, 4, stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
         pos, vel, eff = self._offsets

@@ -20,17 +20,25 @@ import threading
 from collections import deque
 from collections.abc import Sequence
 
-import numpy as np
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import JointState
 from teleop_core.params import SCHEMA
 
 from teleop_channel.node_params import channel_params
 from teleop_channel.ros_params import declare_node_params, declare_scenario, validate_updates
 from teleop_channel.runner import run_node
-from teleop_channel.wire import prefaulted, ros_clock_ns, CpuClock, header_stamp_ns, make_qos, summary, write_stats
+from teleop_channel.wire import (
+    CpuClock,
+    header_stamp_ns,
+    log,
+    make_qos,
+    prefaulted,
+    ros_clock_ns,
+    summary,
+    write_stats,
+)
 
 __all__ = ['DELAY_PARAMS', 'ChannelNode', 'DelayLine', 'main']
 
@@ -62,7 +70,7 @@ class DelayLine:
         self.delivered += 1
 
     def to_dict(self) -> dict[str, object]:
-        """Counts and the delivery error (publish time - due time) in ms."""
+        """Return the counts and the delivery error (publish time - due time) in ms."""
         err = self._err[:min(self.delivered, self._err.size)] * 1e-6
         return {'received': self.received, 'delivered': self.delivered,
                 'note': 'delivery_error_ms is the publish time minus stamp + delay, including the '
@@ -91,17 +99,20 @@ class ChannelNode(Node):
         self._pub_fwd = self.create_publisher(JointState, str(p['topics.to_slave']), qos)
         self._pub_bwd = self.create_publisher(JointState, str(p['topics.to_master']), qos)
         self._lines = ((self.forward, self._pub_fwd), (self.backward, self._pub_bwd))
+        # raw=True: the callback gets the serialized bytes (rclpy types it as the message).
         self.create_subscription(JointState, str(p['topics.master_state']),
-                                 lambda data: self._push(self.forward, data), qos, raw=True)
+                                 lambda data: self._push(self.forward, data),  # type: ignore[arg-type]
+                                 qos, raw=True)
         self.create_subscription(JointState, str(p['topics.slave_state']),
-                                 lambda data: self._push(self.backward, data), qos, raw=True)
+                                 lambda data: self._push(self.backward, data),  # type: ignore[arg-type]
+                                 qos, raw=True)
         self._specs = {n: SCHEMA[n] for n in DELAY_PARAMS}
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         self._thread = threading.Thread(target=self._deliver, name='channel-delivery',
                                         daemon=True)
         self._thread.start()
-        self.get_logger().info(
+        log(self).info(
             f'channel: forward T_m = {config.forward_delay * 1e3:g} ms '
             f"({p['topics.master_state']} -> {p['topics.to_slave']}), backward T_s = "
             f"{config.backward_delay * 1e3:g} ms ({p['topics.slave_state']} -> "
@@ -149,7 +160,7 @@ class ChannelNode(Node):
             with self._cond:
                 old_ns, line.delay_ns = line.delay_ns, new_ns
                 self._cond.notify()
-            self.get_logger().warning(
+            log(self).warning(
                 f'parameter update: {param.name} changed from {old_ns * 1e-9:g} s to '
                 f'{new_ns * 1e-9:g} s ({line.name} line, {len(line.queue)} samples in flight)')
 

@@ -23,6 +23,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import random
@@ -38,12 +39,26 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from teleop_core.config import Side, TeleopConfig, load_config, parse_override
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.utilities import try_shutdown
+from rosbags.rosbag2 import Reader
 from teleop_core.errors import ConfigError, SampleError
 from teleop_core.metrics import GainMetrics, gain_metrics
+from teleop_core.sim import simulate
+from teleop_core.stepper import ArmStepper, SideStepper
 
+import teleop_channel
+import teleop_core
+import teleop_master
+import teleop_slave
+from teleop_channel.cdr import decode_joint_state
 from teleop_channel.errors import LaunchError
 from teleop_channel.runner import RT_PRIORITY_ENV
+from teleop_core.config import Side, TeleopConfig, load_config, parse_override
 
 __all__ = ['EXIT_CONFIG', 'EXIT_DIED', 'EXIT_REFUSED', 'EXIT_STOP', 'Gate', 'NodeProcess',
            'bag_metrics', 'certify_config', 'main', 'node_plan']
@@ -66,7 +81,10 @@ class Gate:
 def certify_config(config: TeleopConfig) -> Gate:
     """Certify the configured delays with ``teleop_lmi`` (not certified when unavailable)."""
     try:
-        from teleop_lmi import certify  # type: ignore[attr-defined,unused-ignore]
+        # Optional at import time: the certifier lives in another package (and branch).
+        from teleop_lmi import (  # type: ignore[attr-defined,import-not-found,unused-ignore]  # noqa: PLC0415
+            certify,
+        )
     except ImportError as exc:
         return Gate(False, f'cannot certify: teleop_lmi.certify is not importable ({exc})')
     cert = certify(config, condition='sound')
@@ -89,7 +107,7 @@ class NodeProcess:
         """Start the process (stdout and stderr to the log file)."""
         env = {**env, **self.extra}
         with self.log.open('wb') as out:
-            self.proc = subprocess.Popen(  # noqa: S603 - fixed argv, no shell
+            self.proc = subprocess.Popen(
                 [python, '-m', self.module, *self.args], env=env, stdout=out,
                 stderr=subprocess.STDOUT, start_new_session=True)
 
@@ -117,20 +135,13 @@ class NodeProcess:
                 continue
         code = self.proc.wait()
         # Reap anything left in the group (a node never forks, but be certain).
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(self.proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
         self.returncode = code
         return code
 
 
 def _package_paths() -> list[str]:
-    import teleop_core
-    import teleop_master
-    import teleop_slave
-
-    import teleop_channel
     paths = []
     for mod in (teleop_core, teleop_master, teleop_slave, teleop_channel):
         assert mod.__file__ is not None
@@ -144,7 +155,7 @@ TIMED_NODES = ('operator', 'master', 'slave', 'master_arm', 'slave_arm')
 
 def node_plan(args: argparse.Namespace, config_path: str, run_dir: Path,
               bag: Path, custom_data: Sequence[str]) -> list[NodeProcess]:
-    """The node processes of a run, in start order (reverse of the stop order)."""
+    """Describe the node processes of a run, in start order (reverse of the stop order)."""
     common = ['--params-file', config_path]
     if args.gains:
         common += ['-p', f'gains:={args.gains}']
@@ -161,20 +172,20 @@ def node_plan(args: argparse.Namespace, config_path: str, run_dir: Path,
             out += ['-p', f'stats_file:={run_dir / (name + ".json")}']
         return out
 
-    entries = [
-        ['recorder', 'teleop_channel.recorder',
+    entries: list[tuple[str, str, list[str]]] = [
+        ('recorder', 'teleop_channel.recorder',
          ros('recorder', '-p', f'bag:={bag}', '-p',
-             'custom_data:=' + json.dumps(list(custom_data) or ['']))],
-        ['channel', 'teleop_channel.channel_node', ros('channel')],
+             'custom_data:=' + json.dumps(list(custom_data) or ['']))),
+        ('channel', 'teleop_channel.channel_node', ros('channel')),
     ]
     if args.arm == 'driver':
         latency = ['-p', f'command_latency:={float(args.arm_latency)!r}']
-        entries += [['master_arm', 'teleop_master.arm_sim', ros('master_arm', *latency)],
-                    ['slave_arm', 'teleop_slave.arm_sim', ros('slave_arm', *latency)]]
+        entries += [('master_arm', 'teleop_master.arm_sim', ros('master_arm', *latency)),
+                    ('slave_arm', 'teleop_slave.arm_sim', ros('slave_arm', *latency))]
     entries += [
-        ['slave', 'teleop_slave.slave', ros('slave', '-p', f'arm:={args.arm}')],
-        ['master', 'teleop_master.master', ros('master', '-p', f'arm:={args.arm}')],
-        ['operator', 'teleop_master.operator', ros('operator')],
+        ('slave', 'teleop_slave.slave', ros('slave', '-p', f'arm:={args.arm}')),
+        ('master', 'teleop_master.master', ros('master', '-p', f'arm:={args.arm}')),
+        ('operator', 'teleop_master.operator', ros('operator')),
     ]
     realtime = {'master', 'slave', 'master_arm', 'slave_arm', 'channel', 'recorder'}
     rt_env = {RT_PRIORITY_ENV: str(max(0, args.realtime_priority))}
@@ -195,12 +206,6 @@ def _discover_and_start(names: Sequence[str], domain_id: int, timeout: float,
     :returns: the start time (ROS time, ns).
     :raises LaunchError: a node died, was not discovered in time, or refused the start time.
     """
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
-    from rclpy.parameter_client import AsyncParameterClient
-
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain_id)
     try:
@@ -229,22 +234,24 @@ def _discover_and_start(names: Sequence[str], domain_id: int, timeout: float,
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(probe)
         for fut in ready:
-            executor.spin_until_future_complete(fut, timeout_sec=max(1.0, deadline - time.monotonic()))
+            left = max(1.0, deadline - time.monotonic())
+            executor.spin_until_future_complete(fut, timeout_sec=left)
         clients = {n: c for n, c in clients.items() if n in TIMED_NODES}
         start_ns = time.time_ns() + round(lead * 1e9)
-        param = Parameter('start_time_ns', Parameter.Type.INTEGER, start_ns)
+        param = Parameter('start_time_ns', Parameter.Type.INTEGER,  # type: ignore[no-untyped-call]
+                          start_ns)
         futures = {n: c.set_parameters([param]) for n, c in clients.items()}
         for name, fut in futures.items():
             executor.spin_until_future_complete(fut, timeout_sec=5.0)
-            result = fut.result()
+            result = fut.result()  # type: ignore[no-untyped-call]
             if result is None or not result.results[0].successful:
                 reason = 'no answer' if result is None else result.results[0].reason
                 raise LaunchError(f"node '{name}' refused the start time: {reason}")
         executor.shutdown()
-        probe.destroy_node()
+        probe.destroy_node()  # type: ignore[no-untyped-call]
         return start_ns
     finally:
-        rclpy.try_shutdown(context=ctx)
+        try_shutdown(context=ctx)
 
 
 def bag_metrics(bag: Path, start_ns: int, duration: float) -> tuple[GainMetrics, int]:
@@ -253,9 +260,6 @@ def bag_metrics(bag: Path, start_ns: int, duration: float) -> tuple[GainMetrics,
     :returns: the metrics and the number of common samples.
     :raises SampleError: fewer than two common samples.
     """
-    from rosbags.rosbag2 import Reader
-
-    from teleop_channel.cdr import decode_joint_state
     series: dict[str, dict[int, tuple[float, ...]]] = {'/master/joint_states': {},
                                                       '/slave/joint_states': {}}
     end_ns = start_ns + round(duration * 1e9)
@@ -296,8 +300,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--lead', type=float, default=1.0,
                    help='seconds between the start command and the scenario start t = 0')
     p.add_argument('--realtime-priority', type=int, default=10, metavar='PRIO',
-                   help='SCHED_RR priority of the side, arm, channel and recorder processes (0 = normal '
-                   'scheduling; falls back to normal without the privilege)')
+                   help='SCHED_RR priority of the side, arm, channel and recorder processes '
+                   '(0 = normal scheduling; falls back to normal without the privilege)')
     p.add_argument('--transport', choices=('UDPv4', 'SHM', 'default'), default='UDPv4',
                    help='Fast DDS builtin transport of the nodes (UDPv4: no shared-memory lock '
                    'that a preempted normal-priority reader could hold against a real-time '
@@ -340,7 +344,7 @@ def _link_summary(run_dir: Path) -> dict[str, Any]:
     return out
 
 
-def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0912 - one linear procedure
+def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - one procedure
     """Entry point of ``teleop-launch``; returns the exit code."""
     args = _parser().parse_args(argv)
     try:
@@ -366,7 +370,6 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0912 - one linea
         custom.append(f'teleop.warning={warning}')
 
     # Load the compiled kernels once here, so that every node finds them in the on-disk cache.
-    from teleop_core.stepper import ArmStepper, SideStepper
     SideStepper(config, Side.MASTER, builtin_operator=False).advance(1)
     SideStepper(config, Side.SLAVE).control((0.0, 0.0), (0.0, 0.0))
     ArmStepper(config, Side.MASTER).advance(1)
@@ -445,7 +448,6 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0912 - one linea
     _print_metrics(metrics, samples)
     report['metrics'] = metrics.to_dict()
     if args.compare:
-        from teleop_core.sim import simulate
         offline = simulate(config).metrics
         rel = abs(metrics.mean_abs_e1 - offline.mean_abs_e1) / offline.mean_abs_e1
         print(f'offline teleop-sim mean |e1| {offline.mean_abs_e1:.5f} rad, distributed '

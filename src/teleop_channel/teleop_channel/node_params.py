@@ -1,5 +1,7 @@
-"""Node-only parameters of the teleop nodes, declared with the same :class:`ParamSpec` as the
-shared scenario (``teleop_core.params.SCHEMA``).
+"""Node-only parameters of the teleop nodes.
+
+They are declared with the same :class:`ParamSpec` as the shared scenario
+(``teleop_core.params.SCHEMA``).
 
 The shared scenario values come from the ``/**`` section of ``config/teleop.yaml``; the values
 here are per node (``/master``, ``/channel``, ...) and have defaults, so a node runs without a
@@ -11,8 +13,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from teleop_core.config import Side
 from teleop_core.params import Kind, ParamSpec, ParamValue
+
+from teleop_core.config import Side
 
 __all__ = [
     'ARM_MODES',

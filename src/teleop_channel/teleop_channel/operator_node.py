@@ -16,7 +16,7 @@ from teleop_channel.node_params import operator_params
 from teleop_channel.ros_params import StartTime, declare_node_params, declare_scenario
 from teleop_channel.runner import run_node
 from teleop_channel.side_node import to_time
-from teleop_channel.wire import CpuClock, RateStats, make_qos, ros_clock_ns, write_stats
+from teleop_channel.wire import CpuClock, RateStats, log, make_qos, ros_clock_ns, write_stats
 
 __all__ = ['OperatorNode', 'main']
 
@@ -41,7 +41,7 @@ class OperatorNode(Node):
         rate = p['publish_rate']
         assert isinstance(rate, float)
         self.create_timer(1.0 / rate, self._on_tick)
-        self.get_logger().info(f'operator profile at {rate:g} Hz on '
+        log(self).info(f'operator profile at {rate:g} Hz on '
                                f"{p['topics.operator_force']}")
 
     def _on_tick(self) -> None:

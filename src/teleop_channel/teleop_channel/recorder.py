@@ -31,7 +31,7 @@ from teleop_channel.errors import NodeConfigError
 from teleop_channel.node_params import recorder_params
 from teleop_channel.ros_params import declare_node_params
 from teleop_channel.runner import run_node
-from teleop_channel.wire import CpuClock, make_qos, write_stats
+from teleop_channel.wire import CpuClock, log, make_qos, write_stats
 
 __all__ = ['RecorderNode', 'bag_qos', 'main']
 
@@ -40,7 +40,7 @@ _INFINITE = QosTime(sec=9223372036, nsec=854775807)
 
 
 def bag_qos(profile: QoSProfile) -> Qos:
-    """The rosbags description of a keep-last, volatile profile."""
+    """Describe a keep-last, volatile profile the way rosbags stores it."""
     reliable = profile.reliability == ReliabilityPolicy.RELIABLE
     return Qos(history=QosHistory.KEEP_LAST, depth=int(profile.depth),
                reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
@@ -66,7 +66,8 @@ class RecorderNode(Node):
         self._cpu = CpuClock()
         bag = str(p['bag'])
         topics, types = p['topics'], p['types']
-        assert isinstance(topics, list) and isinstance(types, list)
+        assert isinstance(topics, list)
+        assert isinstance(types, list)
         if not bag:
             raise NodeConfigError("parameter 'bag' must name the directory of the new bag")
         if len(topics) != len(types):
@@ -86,14 +87,14 @@ class RecorderNode(Node):
         self.writer.open()
         self._open = True
         self.counts: dict[str, int] = {}
-        for topic, typ in zip(topics, types):
+        for topic, typ in zip(topics, types, strict=True):
             full = self.resolve_topic_name(str(topic))
             conn = self.writer.add_connection(full, str(typ), typestore=store,
                                               offered_qos_profiles=[bag_qos(qos)])
             self.counts[full] = 0
             self.create_subscription(_msg_class(str(typ)), str(topic),
                                      self._writer_for(conn, full), qos, raw=True)
-        self.get_logger().info(f'recording {len(topics)} topics to {bag}')
+        log(self).info(f'recording {len(topics)} topics to {bag}')
 
     def _writer_for(self, conn: Connection, topic: str) -> Callable[[bytes], None]:
         write = self.writer.write

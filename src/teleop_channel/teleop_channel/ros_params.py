@@ -22,12 +22,13 @@ from rcl_interfaces.msg import (
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from teleop_core.config import TeleopConfig, build_config
 from teleop_core.errors import ConfigError
 from teleop_core.params import SCHEMA, Kind, ParamSpec, ParamValue
 
 from teleop_channel.errors import NodeConfigError
 from teleop_channel.node_params import NodeParam
+from teleop_channel.wire import log
+from teleop_core.config import TeleopConfig, build_config
 
 __all__ = ['StartTime', 'declare_node_params', 'declare_scenario', 'descriptor', 'validate_updates']
 
@@ -41,7 +42,7 @@ _ROS_TYPE = {
 
 
 def descriptor(spec: ParamSpec, *, read_only: bool = True) -> ParameterDescriptor:
-    """The ROS descriptor of ``spec``: type, description with unit and range, closed range."""
+    """Build the ROS descriptor of ``spec``: type, description with unit and range, range."""
     text = spec.description
     if spec.unit:
         text += f' [{spec.unit}]'
@@ -53,12 +54,13 @@ def descriptor(spec: ParamSpec, *, read_only: bool = True) -> ParameterDescripto
                             read_only=read_only)
     closed = (spec.low is not None and spec.high is not None
               and not spec.low_open and not spec.high_open)
-    if closed and spec.kind is Kind.DOUBLE:
-        d.floating_point_range = [FloatingPointRange(
-            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
-    elif closed and spec.kind is Kind.INTEGER:
-        d.integer_range = [IntegerRange(from_value=int(spec.low or 0),
-                                        to_value=int(spec.high or 0), step=0)]
+    if closed and spec.low is not None and spec.high is not None:
+        if spec.kind is Kind.DOUBLE:
+            d.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+        elif spec.kind is Kind.INTEGER:
+            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                            step=0)]
     return d
 
 
@@ -170,5 +172,5 @@ class StartTime:
             if param.name == 'start_time_ns':
                 self.ns = int(param.value)
                 lead = (self.ns - int(self._node.get_clock().now().nanoseconds)) * 1e-9
-                self._node.get_logger().info(f'parameter update: start_time_ns set, scenario '
+                log(self._node).info(f'parameter update: start_time_ns set, scenario '
                                              f'starts in {lead:.3f} s')

@@ -10,12 +10,14 @@ from typing import Protocol
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
+from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.utilities import try_shutdown
 from teleop_core.errors import ConfigError
 
 from teleop_channel.errors import NodeConfigError
+from teleop_channel.wire import log
 
 __all__ = ['RT_PRIORITY_ENV', 'ClosableNode', 'apply_realtime_priority', 'run_node']
 
@@ -66,7 +68,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     node: Node | None = None
     try:
         node = factory()
-        node.get_logger().info(f'process scheduling: {scheduling}')
+        log(node).info(f'process scheduling: {scheduling}')
         # Everything allocated so far (modules, kernels, buffers) lives for the whole run: move it
         # out of the collector's reach, so that a full collection cannot stall a callback for
         # tens of milliseconds (measured: 100 ms pauses about 1 s into a run without this).
@@ -93,6 +95,6 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             close = getattr(node, 'close', None)
             if close is not None:
                 close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+            node.destroy_node()  # type: ignore[no-untyped-call]
+        try_shutdown()
     return 0

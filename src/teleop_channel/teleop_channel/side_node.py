@@ -12,7 +12,8 @@ Backends (parameter ``arm``):
 * ``sim``: the built-in arm model; publishes ``<side>/joint_states`` at ``timing.publish_rate``,
   stamped with the step time of the sample.
 * ``driver``: an external arm over the ros2_control topic interface; the controller runs once per
-  received ``<side>/joint_states`` and publishes the effort on ``<side>/effort_controller/commands``.
+  received ``<side>/joint_states`` and publishes the effort on
+  ``<side>/effort_controller/commands``.
 
 Both publish ``<side>/controller_state`` (std_msgs/Float64MultiArray, layout
 :data:`CONTROLLER_STATE_FIELDS`) and subscribe ``<side>/remote_state``.
@@ -28,7 +29,6 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from teleop_core.config import Side, TeleopConfig
 from teleop_core.controller import O_E, O_R, O_SAT, O_SIG2, O_TAU
 from teleop_core.stepper import SideStepper
 
@@ -36,7 +36,17 @@ from teleop_channel.cdr import JointStateCodec, decode_joint_state
 from teleop_channel.node_params import side_params
 from teleop_channel.ros_params import StartTime, declare_node_params, declare_scenario
 from teleop_channel.runner import run_node
-from teleop_channel.wire import prefaulted, ros_clock_ns, CpuClock, RateStats, make_qos, summary, write_stats
+from teleop_channel.wire import (
+    CpuClock,
+    RateStats,
+    log,
+    make_qos,
+    prefaulted,
+    ros_clock_ns,
+    summary,
+    write_stats,
+)
+from teleop_core.config import Side, TeleopConfig
 
 __all__ = ['CONTROLLER_STATE_FIELDS', 'SideNode', 'main', 'stamp_ns', 'to_time']
 
@@ -85,7 +95,7 @@ class LinkStats:
         self._last = max(self._last, stamp)
 
     def to_dict(self) -> dict[str, object]:
-        """Counts and the delay error (measured - configured) in ms."""
+        """Return the counts and the delay error (measured - configured) in ms."""
         n = min(self.count, self._err.size)
         err = self._err[:n] * 1e-6
         worst = np.argsort(-np.abs(err))[:5]
@@ -150,7 +160,7 @@ class SideNode(Node):
             self._cmd_pub = self.create_publisher(Float64MultiArray, topic['command'], qos)
             self.create_subscription(JointState, topic['joint_states'], self._on_measured, qos,
                                      raw=True)
-        self.get_logger().info(
+        log(self).info(
             f'{side.value} side, arm={self._mode}, step {self.config.dt * 1e3:g} ms, '
             f'publish {self.config.publish_rate:g} Hz, gains {self.config.gains}, ' + (
                 f'start in {(self._start.ns - now) * 1e-9:.2f} s' if self._start.is_set

@@ -15,19 +15,59 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from teleop_channel.errors import NodeConfigError
 
-__all__ = ['CpuClock', 'RateStats', 'prefaulted', 'ros_clock_ns', 'header_stamp_ns', 'make_qos', 'summary', 'write_stats']
+__all__ = [
+    'CpuClock',
+    'Log',
+    'RateStats',
+    'header_stamp_ns',
+    'log',
+    'make_qos',
+    'prefaulted',
+    'ros_clock_ns',
+    'summary',
+    'write_stats',
+]
 
 _LE = struct.Struct('<iI')
 _BE = struct.Struct('>iI')
 
 
+class Log:
+    """Typed front of a node's logger (the rclpy logger methods are not annotated)."""
+
+    def __init__(self, node: Node):
+        self._logger: RcutilsLogger = node.get_logger()  # type: ignore[no-untyped-call]
+
+    def info(self, msg: str) -> None:
+        """Log at INFO."""
+        self._logger.info(msg)  # type: ignore[no-untyped-call]
+
+    def warning(self, msg: str) -> None:
+        """Log at WARN."""
+        self._logger.warning(msg)  # type: ignore[no-untyped-call]
+
+    def error(self, msg: str, *, throttle_duration_sec: float | None = None) -> None:
+        """Log at ERROR, at most once per ``throttle_duration_sec`` when given."""
+        if throttle_duration_sec is None:
+            self._logger.error(msg)  # type: ignore[no-untyped-call]
+        else:
+            self._logger.error(  # type: ignore[no-untyped-call]
+                msg, throttle_duration_sec=throttle_duration_sec)
+
+
+def log(node: Node) -> Log:
+    """Return the typed logger of ``node``."""
+    return Log(node)
+
+
 def ros_clock_ns(node: Node) -> Callable[[], int]:
-    """A cheap reader of the node's ROS time in ns.
+    """Return a cheap reader of the node's ROS time in ns.
 
     Without ``use_sim_time`` ROS time is the system clock, read directly (a fraction of a
     microsecond instead of the several of ``node.get_clock().now()``, which the 1 kHz paths call
@@ -48,7 +88,8 @@ def make_qos(reliability: object, depth: object) -> QoSProfile:
     if rel is None:
         raise NodeConfigError(f"qos.reliability must be 'reliable' or 'best_effort', "
                               f'got {reliability!r}')
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=rel)
+    return QoSProfile(  # type: ignore[no-untyped-call]
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=rel)
 
 
 def header_stamp_ns(data: bytes) -> int:
@@ -69,7 +110,7 @@ def header_stamp_ns(data: bytes) -> int:
 
 
 def prefaulted(n: int) -> np.ndarray:
-    """An int64 buffer of ``n`` zeros with every page already touched.
+    """Return an int64 buffer of ``n`` zeros with every page already touched.
 
     ``np.zeros`` maps pages lazily; on this VM the first write to each 4 KiB page (every 512
     samples at 1 kHz) cost milliseconds, which showed as a periodic 5 ms delivery stall.

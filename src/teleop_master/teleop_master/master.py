@@ -1,4 +1,7 @@
-"""Entry point ``ros2 run teleop_master master``: the master side node (teleop_channel.side_node)."""
+"""Entry point ``ros2 run teleop_master master``: the master side node.
+
+The implementation is :mod:`teleop_channel.side_node`, shared with the slave.
+"""
 
 from __future__ import annotations
 

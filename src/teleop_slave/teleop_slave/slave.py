@@ -1,4 +1,7 @@
-"""Entry point ``ros2 run teleop_slave slave``: the slave side node (teleop_channel.side_node)."""
+"""Entry point ``ros2 run teleop_slave slave``: the slave side node.
+
+The implementation is :mod:`teleop_channel.side_node`, shared with the master.
+"""
 
 from __future__ import annotations
 
