@@ -1,0 +1,312 @@
+"""The delay certificate: the rule of issue 3, the sweep and the largest certified delay.
+
+Certification rule (stability.md, section 6): the configured delays (T_m, T_s) are certified when
+the sound LMI (:mod:`teleop_lmi.sound`) proves a decay rate of at least ``min_decay_rate`` for
+the nominal linear loop (:mod:`teleop_lmi.linear`) and the certificate passes the numpy
+re-verification. The exact decay rate (:mod:`teleop_lmi.spectrum`) is reported next to it and
+bounds it from above. The paper's condition (:mod:`teleop_lmi.paper`) certifies nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import optimize
+
+from teleop_core.config import TeleopConfig
+from teleop_lmi.errors import LmiInputError, SpectrumError
+from teleop_lmi.linear import LinearLoop, linear_loop
+from teleop_lmi.paper import PaperResult, paper_condition
+from teleop_lmi.sound import DecayLmi, LmiResult
+from teleop_lmi.spectrum import loop_gain, rightmost_roots
+
+__all__ = [
+    'CONDITIONS',
+    'LEGENDRE_ORDER',
+    'Certificate',
+    'MaxDelay',
+    'SweepRow',
+    'certify',
+    'exact_decay_rate',
+    'lmi_decay_rate',
+    'max_delay',
+    'sweep',
+]
+
+CONDITIONS = ('sound', 'paper')
+ALPHA_STEPS = 4
+"""Bisection steps on alpha between min_decay_rate (or 0) and the exact rate."""
+DELAY_TOL = 1e-3
+"""Resolution of the max-delay bisection, s (one-way delay)."""
+DELAY_CAP = 5.0
+"""Largest one-way delay the max-delay search looks at, s."""
+
+LEGENDRE_ORDER = 1
+"""Default order N of the Bessel-Legendre functional (1: Wirtinger), stability.md 5.3."""
+
+
+def _lmi(order: int) -> DecayLmi:
+    return DecayLmi(order=order)
+
+
+def _check_delays(tm: float, ts: float) -> None:
+    for name, val in (('forward delay', tm), ('backward delay', ts)):
+        if not (math.isfinite(val) and val >= 0.0):
+            msg = f'{name} must be finite and >= 0, got {val!r}'
+            raise LmiInputError(msg)
+
+
+def exact_decay_rate(loop: LinearLoop, tm: float, ts: float) -> tuple[float, complex]:
+    """(alpha_exact, rightmost root) of the two-delay loop (spectrum.rightmost_roots)."""
+    _check_delays(tm, ts)
+    spec = rightmost_roots(loop.a0, [(loop.a1, tm), (loop.a2, ts)])
+    return spec.decay_rate, complex(spec.roots[0])
+
+
+def lmi_decay_rate(loop: LinearLoop, round_trip: float, *, alpha_min: float,
+                   alpha_exact: float, steps: int = ALPHA_STEPS, order: int = LEGENDRE_ORDER
+                   ) -> tuple[LmiResult, LmiResult | None]:
+    """Solve the sound LMI at alpha_min, then bisect for the best verified rate.
+
+    Returns (result at alpha_min, best verified result) on the round-trip loop.
+
+    The best result comes from a bisection on alpha in [alpha_min, alpha_exact] (or [0, alpha_min]
+    when alpha_min is not proved); it is None when no alpha >= 0 is proved.
+    """
+    a, b = loop.round_trip()
+    lmi = _lmi(order)
+    first = lmi.solve(a, b, round_trip, alpha_min)
+    if alpha_exact <= 0.0:
+        return first, None
+    if first.feasible:
+        lo, hi, best = alpha_min, alpha_exact, first
+    else:
+        zero = lmi.solve(a, b, round_trip, 0.0) if alpha_min > 0 else first
+        if not zero.feasible:
+            return first, None
+        lo, hi, best = 0.0, min(alpha_min, alpha_exact), zero
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        res = lmi.solve(a, b, round_trip, mid)
+        if res.feasible:
+            lo, best = mid, res
+        else:
+            hi = mid
+    return first, best
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The verdict on the configured delays (the launcher's contract)."""
+
+    certified: bool
+    condition: str
+    forward_delay: float
+    backward_delay: float
+    min_decay_rate: float
+    alpha_lmi: float | None
+    """Decay rate proved by the sound LMI and re-verified in numpy, 1/s (None: none proved)."""
+    alpha_exact: float | None
+    """Minus the spectral abscissa of the nominal linear loop, 1/s."""
+    solver_status: str
+    verified_max_eig: float | None
+    """For 'sound': the numpy bound of the certificate at alpha_lmi (negative = verified).
+    For 'paper': lambda_max of Theta at the solver's best point (positive = not < 0)."""
+    message: str
+    gains: str = ''
+    loop_gain_peak: float | None = None
+    """sup_w rho(G_m(jw) G_s(jw)) of the round-trip loop gain (stability.md 4.2)."""
+    delay_independent: bool | None = None
+    """Local loops Hurwitz and loop_gain_peak < 1: stable (not: fast) for every constant delay."""
+    rightmost_root: complex | None = None
+    equilibrium: tuple[float, float, float, float] | None = None
+    paper: PaperResult | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready view (complex numbers as [re, im])."""
+        out = asdict(self)
+        root = out.pop('rightmost_root')
+        out['rightmost_root'] = None if root is None else [root.real, root.imag]
+        return out
+
+
+def certify(config: TeleopConfig, *, condition: str = 'sound',
+            order: int = LEGENDRE_ORDER) -> Certificate:
+    """Certify the configured delays under ``condition`` ('sound' or 'paper').
+
+    ``order`` is the Legendre order N of the sound LMI (stability.md 5.3).
+
+    Never raises on infeasibility: an unproved or unverified condition gives
+    ``certified=False`` with the reason in ``message``.
+
+    :raises LmiInputError: unknown condition.
+    :raises EquilibriumError: the static equations of the loop have no solution.
+    """
+    if condition not in CONDITIONS:
+        msg = f"condition must be one of {', '.join(CONDITIONS)}, got {condition!r}"
+        raise LmiInputError(msg)
+    tm, ts = config.forward_delay, config.backward_delay
+    alpha_min = config.min_decay_rate
+    loop = linear_loop(config)
+    alpha_exact: float | None
+    root: complex | None
+    try:
+        alpha_exact, root = exact_decay_rate(loop, tm, ts)
+    except SpectrumError:
+        alpha_exact, root = None, None
+    eq = tuple(float(x) for x in np.concatenate([loop.master.q_star, loop.slave.q_star]))
+    lg = loop_gain(loop.side_blocks('master'), loop.side_blocks('slave'))
+    common: dict[str, Any] = {
+        'condition': condition, 'forward_delay': tm, 'backward_delay': ts,
+        'min_decay_rate': alpha_min, 'alpha_exact': alpha_exact, 'gains': config.gains,
+        'rightmost_root': root, 'equilibrium': eq, 'loop_gain_peak': lg.peak,
+        'delay_independent': lg.delay_independent,
+    }
+    if condition == 'paper':
+        res = paper_condition(config)
+        verdict = 'CERTIFIED' if res.feasible else 'NOT CERTIFIED'
+        margin = 'n/a' if res.margin is None else f'{res.margin:.3g}'
+        wit = 'n/a' if res.witness_value is None else f'{res.witness_value:.3g}'
+        message = (f'{verdict}: paper condition eq:lmi is {res.status} (best -lambda_max(Theta) '
+                   f'= {margin}; witness x = [0; Lambda e; 0; e] gives x^T Theta_m x / |x|^2 = '
+                   f'{wit} > 0 for any decision variables); it proves no decay rate')
+        return Certificate(certified=res.feasible, alpha_lmi=None, solver_status=res.status,
+                           verified_max_eig=res.max_eig, message=message, paper=res, **common)
+    # Without the exact rate the bisection on alpha is capped at max(2 alpha_min, 1) 1/s.
+    upper = alpha_exact if alpha_exact is not None else max(2 * alpha_min, 1.0)
+    first, best = lmi_decay_rate(loop, tm + ts, alpha_min=alpha_min, alpha_exact=upper,
+                                 order=order)
+    exact_txt = 'n/a' if alpha_exact is None else f'{alpha_exact:.4g}'
+    certified = first.feasible and best is not None and best.alpha >= alpha_min
+    shown = best if best is not None else first
+    alpha_lmi = None if best is None else best.alpha
+    if certified:
+        message = (f'CERTIFIED: decay rate >= {alpha_lmi:.4g} 1/s proved for T_m = {tm:g} s, '
+                   f'T_s = {ts:g} s (required {alpha_min:g}; exact {exact_txt})')
+    elif alpha_exact is not None and alpha_exact < alpha_min:
+        message = (f'NOT CERTIFIED: the exact decay rate {alpha_exact:.4g} 1/s at T_m = {tm:g} s, '
+                   f'T_s = {ts:g} s is below the required {alpha_min:g} 1/s; no LMI can prove it')
+    else:
+        proved = 'none' if alpha_lmi is None else f'{alpha_lmi:.4g}'
+        message = (f'NOT CERTIFIED: the LMI proves {proved} 1/s < required {alpha_min:g} 1/s at '
+                   f'T_m = {tm:g} s, T_s = {ts:g} s (exact {exact_txt}; solver '
+                   f'{first.status})')
+    return Certificate(certified=certified, alpha_lmi=alpha_lmi, solver_status=first.status,
+                       verified_max_eig=shown.verified_max_eig, message=message, **common)
+
+
+@dataclass(frozen=True)
+class SweepRow:
+    """One delay of the sweep (T_m = T_s = delay)."""
+
+    delay: float
+    paper_feasible: bool
+    paper_status: str
+    paper_margin: float | None
+    alpha_lmi: float | None
+    alpha_exact: float
+
+
+def sweep(config: TeleopConfig, delays: Sequence[float], *,
+          order: int = LEGENDRE_ORDER) -> list[SweepRow]:
+    """Paper verdict, LMI alpha and exact alpha for T_m = T_s = each delay.
+
+    :raises LmiInputError: a negative or non-finite delay.
+    """
+    loop = linear_loop(config)
+    rows = []
+    for d in delays:
+        _check_delays(d, d)
+        ex, _ = exact_decay_rate(loop, d, d)
+        _, best = lmi_decay_rate(loop, 2 * d, alpha_min=config.min_decay_rate, alpha_exact=ex,
+                                 order=order)
+        pap = paper_condition(config, forward_delay=d, backward_delay=d)
+        rows.append(SweepRow(d, pap.feasible, pap.status, pap.margin,
+                             None if best is None else best.alpha, ex))
+    return rows
+
+
+@dataclass(frozen=True)
+class MaxDelay:
+    """Largest symmetric delay T_m = T_s = T with decay rate >= min_decay_rate."""
+
+    min_decay_rate: float
+    lmi: float
+    """From the sound LMI (0.0 if not even T = 0 is proved), s (one-way)."""
+    exact: float
+    """From the exact spectrum, s (one-way); DELAY_CAP if no crossing below it."""
+    exact_capped: bool
+
+    @property
+    def ratio(self) -> float:
+        """Lmi / exact: the LMI's conservatism (1 = exact)."""
+        return self.lmi / self.exact if self.exact > 0 else float('nan')
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready view."""
+        out = asdict(self)
+        out['ratio'] = self.ratio
+        out['lmi_round_trip'] = 2 * self.lmi
+        out['exact_round_trip'] = 2 * self.exact
+        return out
+
+
+def _bisect(ok: Callable[[float], bool], lo: float, hi: float, tol: float) -> float:
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def max_delay(config: TeleopConfig, *, tol: float = DELAY_TOL,
+              order: int = LEGENDRE_ORDER) -> MaxDelay:
+    """Bisect the largest T (T_m = T_s = T) with decay >= min_decay_rate, LMI and exact.
+
+    The exact boundary is bracketed by doubling from 0.05 s, then located by Brent's method to
+    tol / 8; the LMI boundary is bisected to ``tol`` below it, starting from 0.75 of the exact
+    one (the LMI never proves more than the exact rate). Assumes the
+    decay rate falls with the delay, as it does on the sweep (stability.md, section 7).
+    """
+    alpha_min = config.min_decay_rate
+    loop = linear_loop(config)
+    a, b = loop.round_trip()
+
+    def exact_gap(t: float) -> float:
+        try:
+            return exact_decay_rate(loop, t, t)[0] - alpha_min
+        except SpectrumError:
+            # Very long delays can need more collocation nodes than allowed: count the delay
+            # as not meeting the rate (the reported boundary can only come out lower).
+            return -alpha_min
+
+    if exact_gap(0.0) < 0.0:
+        return MaxDelay(alpha_min, 0.0, 0.0, exact_capped=False)
+    lo, hi = 0.0, 0.05
+    while hi < DELAY_CAP and exact_gap(hi) >= 0.0:
+        lo, hi = hi, min(2 * hi, DELAY_CAP)
+    capped = hi >= DELAY_CAP and exact_gap(hi) >= 0.0
+    exact = hi if capped else float(optimize.brentq(exact_gap, lo, hi, xtol=tol / 8))
+    if not capped and exact_gap(exact) < 0.0:
+        exact -= tol / 8  # stay on the side where the rate holds
+
+    solver = _lmi(order)
+
+    def lmi_ok(t: float) -> bool:
+        return solver.solve(a, b, 2 * t, alpha_min).feasible
+
+    upper = exact + tol
+    guess = 0.75 * exact
+    if lmi_ok(guess):
+        lmi = upper if lmi_ok(upper) else _bisect(lmi_ok, guess, upper, tol)
+    elif lmi_ok(0.0):
+        lmi = _bisect(lmi_ok, 0.0, guess, tol)
+    else:
+        lmi = 0.0
+    return MaxDelay(alpha_min, lmi, exact, capped)
