@@ -145,8 +145,8 @@ def test_uncertified_delays_are_refused_before_any_node_starts(tmp_path: Path) -
     domain = 43
     launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration', '2',
                                               '--domain-id', str(domain), '--set',
-                                              'channel.forward_delay=30.0', '--set',
-                                              'channel.backward_delay=30.0'),
+                                              'channel.forward_delay=1.0', '--set',
+                                              'channel.backward_delay=1.0'),
                     tmp_path / 'launcher.log')
     with probe(domain) as pr, processes([launcher], domain):
         code = launcher.wait(60.0)
@@ -165,7 +165,7 @@ def test_forced_run_records_the_warning_in_the_bag(tmp_path: Path, kernels: None
     bag = tmp_path / 'bag'
     launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration', '2',
                                               '--bag', str(bag), '--domain-id', str(domain),
-                                              '--force', '--set', 'channel.forward_delay=30.0'),
+                                              '--force', '--set', 'channel.forward_delay=1.0'),
                     tmp_path / 'launcher.log')
     with processes([launcher], domain):
         code = launcher.wait(60.0)

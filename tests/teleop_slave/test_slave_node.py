@@ -47,8 +47,8 @@ def test_slave_publishes_state_and_controller_state_then_stops_cleanly(
 
 @pytest.mark.parametrize(('param', 'name'), [('controller.torque_limit:=-5.0',
                                               'controller.torque_limit'),
-                                             ('arm:=hydraulic', 'arm'),
-                                             ('loop_rate:=0.5', 'loop_rate')])
+                                             ('slave:arm:=hydraulic', 'arm'),
+                                             ('slave:loop_rate:=0.5', 'loop_rate')])
 def test_invalid_parameter_is_refused_naming_it(tmp_path: Path, param: str, name: str) -> None:
     """A bad value stops the node at start with exit code 2 and a message naming the key."""
     domain = 52

@@ -156,35 +156,37 @@ TIMED_NODES = ('operator', 'master', 'slave', 'master_arm', 'slave_arm')
 def node_plan(args: argparse.Namespace, config_path: str, run_dir: Path,
               bag: Path, custom_data: Sequence[str]) -> list[NodeProcess]:
     """Describe the node processes of a run, in start order (reverse of the stop order)."""
-    common = ['--params-file', config_path]
+    # Every value is passed as ``-p <node>:<name>:=<value>``: a plain ``-p name:=value`` applies to
+    # all nodes and loses against a node's own section of the parameter file.
+    shared: list[tuple[str, str]] = []
     if args.gains:
-        common += ['-p', f'gains:={args.gains}']
+        shared.append(('gains', str(args.gains)))
     if args.duration is not None:
-        common += ['-p', f'scenario.duration:={float(args.duration)!r}']
+        shared.append(('scenario.duration', repr(float(args.duration))))
     for text in args.set or []:
         name, value = parse_override(text)
-        common += ['-p', f'{name}:={json.dumps(value)}']
-    timing = ['-p', 'start_time_ns:=-1']
+        shared.append((name, json.dumps(value)))
+    shared.append(('start_time_ns', '-1'))
 
-    def ros(name: str, *extra: str, stats: bool = True) -> list[str]:
-        out = ['--ros-args', *common, *timing, *extra]
-        if stats:
-            out += ['-p', f'stats_file:={run_dir / (name + ".json")}']
+    def ros(name: str, *extra: tuple[str, str]) -> list[str]:
+        out = ['--ros-args', '--params-file', config_path]
+        for key, value in [*shared, *extra, ('stats_file', str(run_dir / f'{name}.json'))]:
+            out += ['-p', f'{name}:{key}:={value}']
         return out
 
     entries: list[tuple[str, str, list[str]]] = [
         ('recorder', 'teleop_channel.recorder',
-         ros('recorder', '-p', f'bag:={bag}', '-p',
-             'custom_data:=' + json.dumps(list(custom_data) or ['']))),
+         ros('recorder', ('bag', str(bag)),
+             ('custom_data', json.dumps(list(custom_data) or [''])))),
         ('channel', 'teleop_channel.channel_node', ros('channel')),
     ]
     if args.arm == 'driver':
-        latency = ['-p', f'command_latency:={float(args.arm_latency)!r}']
-        entries += [('master_arm', 'teleop_master.arm_sim', ros('master_arm', *latency)),
-                    ('slave_arm', 'teleop_slave.arm_sim', ros('slave_arm', *latency))]
+        latency = ('command_latency', repr(float(args.arm_latency)))
+        entries += [('master_arm', 'teleop_master.arm_sim', ros('master_arm', latency)),
+                    ('slave_arm', 'teleop_slave.arm_sim', ros('slave_arm', latency))]
     entries += [
-        ('slave', 'teleop_slave.slave', ros('slave', '-p', f'arm:={args.arm}')),
-        ('master', 'teleop_master.master', ros('master', '-p', f'arm:={args.arm}')),
+        ('slave', 'teleop_slave.slave', ros('slave', ('arm', args.arm))),
+        ('master', 'teleop_master.master', ros('master', ('arm', args.arm))),
         ('operator', 'teleop_master.operator', ros('operator')),
     ]
     realtime = {'master', 'slave', 'master_arm', 'slave_arm', 'channel', 'recorder'}
