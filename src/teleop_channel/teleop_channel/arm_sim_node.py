@@ -47,6 +47,11 @@ class ArmSimNode(Node):
         latency = p['command_latency']
         assert isinstance(latency, float)
         self._latency_ns = round(latency * 1e9)
+        timeout = p['command_timeout']
+        assert isinstance(timeout, float)
+        self._timeout_steps = round(timeout / self.config.dt)
+        self._expires_k = -1  # step at which the held command times out (-1: none held)
+        self.timeouts = 0
         self.arm = ArmStepper(self.config, side)
         self._h_ns = self.arm.h_ns
         self._pub_every = self.config.publish_every
@@ -78,16 +83,32 @@ class ArmSimNode(Node):
         pe = self._pub_every
         while True:
             while self._pending and self._pending[0][0] <= self._start.ns + arm.t_ns:
-                arm.command(self._pending.popleft()[1])
+                self._hold(self._pending.popleft()[1])
+            if 0 <= self._expires_k <= arm.k:
+                arm.command((0.0, 0.0))
+                self._expires_k = -1
+                self.timeouts += 1
             if arm.k % pe == 0 and arm.k > self._published_k:
                 self._publish()
             if arm.k >= k_due:
                 break
             target = min(k_due, (arm.k // pe + 1) * pe)
+            if self._expires_k > arm.k:
+                target = min(target, self._expires_k)
             if self._pending:
                 apply_k = -(-(self._pending[0][0] - self._start.ns) // self._h_ns)
                 target = min(target, max(apply_k, arm.k + 1))
             arm.advance(target - arm.k)
+
+    def _hold(self, tau: list[float]) -> None:
+        try:
+            self.arm.command(tau)
+        except SampleError as exc:
+            self.rejected += 1
+            log(self).error(str(exc), throttle_duration_sec=1.0)
+            return
+        if self._timeout_steps > 0:
+            self._expires_k = self.arm.k + self._timeout_steps
 
     def _publish(self) -> None:
         arm, x = self.arm, self.arm.x
@@ -110,11 +131,7 @@ class ArmSimNode(Node):
             return
         self._commands.mark(now)
         if self._latency_ns == 0:
-            try:
-                self.arm.command(data)
-            except SampleError as exc:
-                self.rejected += 1
-                log(self).error(str(exc), throttle_duration_sec=1.0)
+            self._hold(data)
         else:
             self._pending.append((now + self._latency_ns, data))
 
@@ -126,7 +143,8 @@ class ArmSimNode(Node):
         """Command and publish rates, CPU share."""
         return {'node': f'{self.side.value}_arm', 'steps': self.arm.k,
                 'commands': self._commands.to_dict(), 'published': self._pubs.to_dict(),
-                'rejected': self.rejected, 'cpu': self._cpu.to_dict()}
+                'rejected': self.rejected, 'command_timeouts': self.timeouts,
+                'cpu': self._cpu.to_dict()}
 
     def close(self) -> None:
         """Write the statistics file."""

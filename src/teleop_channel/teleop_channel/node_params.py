@@ -117,6 +117,9 @@ def arm_sim_params(side: Side) -> list[NodeParam]:
         NodeParam(ParamSpec('command_latency', _D, 'extra latency added to every received '
                             'command before it acts (to measure the stability margin)', 's',
                             low=0.0, high=1.0), 0.0),
+        NodeParam(ParamSpec('command_timeout', _D, 'a held command older than this is dropped '
+                            '(zero effort) until the next one, as a driver watchdog does; '
+                            '0 = hold forever', 's', low=0.0, high=10.0), 0.005),
         _topic('joint_states', 'arm state published at timing.publish_rate', f'{s}/joint_states'),
         _topic('command', 'effort command, std_msgs/Float64MultiArray [tau1, tau2]',
                f'{s}/effort_controller/commands'),
