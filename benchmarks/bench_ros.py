@@ -6,7 +6,7 @@ out), the channel's delivered-delay error and the delay measured by each receive
 max), loss and order, and the distributed versus offline mean |e1|.
 
     python benchmarks/bench_ros.py [--duration 20] [--gains baseline] [--arm sim|driver]
-    python benchmarks/bench_ros.py --driver-sweep        # the driver path over DDS
+    python benchmarks/bench_ros.py --driver-sweep [--gains low,baseline] [-- --force]
     python benchmarks/bench_ros.py --sampling-table      # the same loop offline (no DDS)
 
 Goals (issue 4): 1 kHz publish with zero loss, delay error p99 <= 0.5 ms, the whole system
@@ -152,11 +152,12 @@ def _print(report: dict[str, Any]) -> None:
     print(f"rms tau_m1 {m['rms_tau_m1']:.2f} N m, settling {m['settling_time']}")
 
 
-def driver_sweep(duration: float, domain: int, extra: list[str]) -> None:
+def driver_sweep(duration: float, domain: int, extra: list[str],
+                 gain_list: tuple[str, ...] = ('low', 'baseline', 'high')) -> None:
     """Driver path (side node + arm_sim over topics) per gain preset and command latency."""
     print(f"{'gains':9s} {'latency ms':>10s} {'mean|e1|':>9s} {'rms tau':>8s} "
           f"{'peak':>6s} {'settle':>7s}  verdict")
-    for gains in ('low', 'baseline', 'high'):
+    for gains in gain_list:
         for latency in (0.0, 0.001):
             rep = run(duration, gains, 'driver', latency, domain=domain, extra=extra)
             m = rep['metrics']
@@ -241,7 +242,8 @@ def main() -> None:
         sampling_table()
         return
     if args.driver_sweep:
-        driver_sweep(min(args.duration, 8.0), args.domain_id, extra)
+        gain_list = tuple(args.gains.split(',')) if args.gains else ('low', 'baseline', 'high')
+        driver_sweep(min(args.duration, 8.0), args.domain_id, extra, gain_list)
         return
     report = run(args.duration, args.gains, args.arm, 0.0, domain=args.domain_id, extra=extra)
     _print(report)
