@@ -108,7 +108,7 @@
     controller_state_rate: 50.0
 /channel:
   ros__parameters:
-    delivery_lead: 0.0002           # s; published this much before stamp + T (one DDS hop)
+    delivery_lead: 0.0003           # s; published this much before stamp + T (one DDS hop)
 /operator:
   ros__parameters:
     publish_rate: 100.0             # Hz; master/operator_force

@@ -137,9 +137,9 @@ def channel_params() -> list[NodeParam]:
     return [
         NodeParam(ParamSpec('delivery_lead', _D, 'the channel publishes a sample this much '
                             'before stamp + T, compensating the one DDS hop from the channel to '
-                            'the receiver (measured median about 0.1-0.15 ms here), so that the '
+                            'the receiver (measured median about 0.3 ms here), so that the '
                             'delay measured at the receiver is centred on T', 's', low=0.0,
-                            high=0.01), 0.0002),
+                            high=0.01), 0.0003),
         _topic('master_state', 'master joint_states (input of the forward line)',
                'master/joint_states'),
         _topic('slave_state', 'slave joint_states (input of the backward line)',
