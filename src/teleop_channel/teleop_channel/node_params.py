@@ -89,6 +89,11 @@ def side_params(side: Side) -> list[NodeParam]:
         NodeParam(ParamSpec('controller_state_rate', _D, 'rate of controller_state; rounded to '
                             'a whole number of joint_states periods', 'Hz', low=0.0,
                             low_open=True, high=100000.0), 50.0),
+        NodeParam(ParamSpec('driver_prediction_lead', _D, 'driver mode: before computing a '
+                            'command, the measured state is predicted with the arm model to '
+                            'when the command will act: its age plus this expected command '
+                            'transit; -1 = no prediction (control on the measurement as is)', 's',
+                            low=-1.0, high=0.1), -1.0),
         _topic('joint_states', 'arm state (published in sim mode, subscribed in driver mode)',
                f'{s}/joint_states'),
         _topic('remote_state', 'delayed state of the other side, from the channel',

@@ -30,6 +30,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from teleop_core.controller import O_E, O_R, O_SAT, O_SIG2, O_TAU
+from teleop_core.errors import SampleError
 from teleop_core.stepper import SideStepper
 
 from teleop_channel.cdr import JointStateCodec, decode_joint_state
@@ -49,6 +50,9 @@ from teleop_channel.wire import (
 from teleop_core.config import Side, TeleopConfig
 
 __all__ = ['CONTROLLER_STATE_FIELDS', 'SideNode', 'main', 'stamp_ns', 'to_time']
+
+_MAX_PREDICTION_STEPS = 40
+"""Longest prediction of a measurement in driver mode (40 steps = 10 ms at the default dt)."""
 
 CONTROLLER_STATE_FIELDS = ('t', 'r1', 'r2', 'e1', 'e2', 'theta_hat', 'd_hat', 'sigma_sq',
                            'tau1', 'tau2', 'saturated')
@@ -157,6 +161,14 @@ class SideNode(Node):
             self._timer = self.create_timer(1.0 / loop, self._on_tick)
         else:
             self._cmd = Float64MultiArray()
+            lead = p['driver_prediction_lead']
+            assert isinstance(lead, float)
+            self._lead_ns = round(lead * 1e9)
+            self._last_tau = np.zeros(2)
+            self._bad = 0
+            if side is Side.MASTER:
+                self.create_subscription(WrenchStamped, topic['operator_force'],
+                                         self._on_operator, qos)
             self._cmd_pub = self.create_publisher(Float64MultiArray, topic['command'], qos)
             self.create_subscription(JointState, topic['joint_states'], self._on_measured, qos,
                                      raw=True)
@@ -211,7 +223,8 @@ class SideNode(Node):
         self._catch_up(now)
 
     def _on_operator(self, msg: WrenchStamped) -> None:
-        self._catch_up(self._now())
+        if self._mode == 'sim':
+            self._catch_up(self._now())
         self.stepper.set_external_force(msg.wrench.force.x, msg.wrench.force.y)
 
     # ---- both backends -----------------------------------------------------------------------
@@ -228,9 +241,29 @@ class SideNode(Node):
         stamp, q, qd, _ = decode_joint_state(data)
         if stamp < self._start.ns:
             return
-        self._ticks.mark(self._now())
-        n = max(1, self._due(stamp) - self.stepper.k)
-        tau = self.stepper.control(q, qd, n)
+        now = self._now()
+        self._ticks.mark(now)
+        st = self.stepper
+        x = np.array([q[0], q[1], qd[0], qd[1]])
+        k_target = self._due(stamp)
+        k_act = self._due(now + self._lead_ns)
+        if self._lead_ns >= 0 and k_act - k_target <= _MAX_PREDICTION_STEPS:
+            # Predict the arm to when this command will act (measurement age plus the expected
+            # command transit), integrating the arm model under the torque it holds meanwhile.
+            # A measurement older than that (a backlog after a stall) is used as it is.
+            h = st.h_ns * 1e-9
+            for k in range(k_target, k_act):
+                st.arm.step(x, self._last_tau, k * h, h)
+            k_target = max(k_target, k_act)
+            self._max_chunk = max(self._max_chunk, k_act - self._due(stamp))
+        n = max(1, k_target - st.k)
+        try:
+            tau = st.control(x[:2], x[2:], n)
+        except SampleError as exc:
+            self._bad += 1
+            log(self).error(f'measurement refused: {exc}', throttle_duration_sec=1.0)
+            return
+        self._last_tau = tau
         self._cmd.data = [float(tau[0]), float(tau[1])]
         self._cmd_pub.publish(self._cmd)
         self._pubs.mark(self._now())
