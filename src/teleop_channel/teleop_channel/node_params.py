@@ -93,7 +93,7 @@ def side_params(side: Side) -> list[NodeParam]:
                             'command, the measured state is predicted with the arm model to '
                             'when the command will act: its age plus this expected command '
                             'transit; -1 = no prediction (control on the measurement as is)', 's',
-                            low=-1.0, high=0.1), -1.0),
+                            low=-1.0, high=0.1), 0.0005),
         _topic('joint_states', 'arm state (published in sim mode, subscribed in driver mode)',
                f'{s}/joint_states'),
         _topic('remote_state', 'delayed state of the other side, from the channel',
