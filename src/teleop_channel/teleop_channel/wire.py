@@ -121,13 +121,14 @@ def prefaulted(n: int) -> np.ndarray:
 
 
 def summary(values: np.ndarray) -> dict[str, float]:
-    """Median, p99, max of |values| and the mean (empty: all zero)."""
+    """Median, p99, max of |values|, the mean, and the fraction with |value| <= 1 (ms)."""
     if values.size == 0:
-        return {'count': 0, 'median': 0.0, 'p99': 0.0, 'max': 0.0, 'mean': 0.0}
+        return {'count': 0, 'median': 0.0, 'p99': 0.0, 'max': 0.0, 'mean': 0.0,
+                'within_1': 1.0}
     a = np.abs(values)
     return {'count': int(values.size), 'median': float(np.median(a)),
             'p99': float(np.percentile(a, 99)), 'max': float(a.max()),
-            'mean': float(np.mean(values))}
+            'mean': float(np.mean(values)), 'within_1': float(np.mean(a <= 1.0))}
 
 
 class RateStats:
