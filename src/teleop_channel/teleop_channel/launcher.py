@@ -357,7 +357,9 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
         print(f'teleop-launch: configuration error: {exc}', file=sys.stderr)
         return EXIT_CONFIG
     gate = certify_config(config)
-    print(f'LMI gate: {"CERTIFIED" if gate.certified else "NOT CERTIFIED"}: {gate.message}')
+    verdict = 'CERTIFIED' if gate.certified else 'NOT CERTIFIED'
+    text = gate.message if gate.message.startswith(verdict) else f'{verdict}: {gate.message}'
+    print(f'LMI gate: {text}')
     custom = [f'teleop.gains={config.gains}', f'teleop.config={Path(args.config).resolve()}',
               f'teleop.certified={str(gate.certified).lower()}',
               f'teleop.certificate={gate.message}']
