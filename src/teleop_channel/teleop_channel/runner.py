@@ -1,0 +1,100 @@
+"""The standard ``main()`` of every teleop node: init, spin, clean shutdown on SIGINT/SIGTERM."""
+
+from __future__ import annotations
+
+import gc
+import os
+import sys
+from collections.abc import Callable, Sequence
+from typing import Protocol
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental.events_executor import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.utilities import try_shutdown
+from teleop_core.errors import ConfigError
+
+from teleop_channel.errors import NodeConfigError
+from teleop_channel.wire import log
+
+__all__ = ['RT_PRIORITY_ENV', 'ClosableNode', 'apply_realtime_priority', 'run_node']
+
+RT_PRIORITY_ENV = 'TELEOP_RT_PRIORITY'
+"""Environment variable: SCHED_RR priority (1-99) for the whole process; unset or 0 = normal."""
+
+
+def apply_realtime_priority() -> str:
+    """Put this process under SCHED_RR at ``$TELEOP_RT_PRIORITY`` before any thread starts.
+
+    The DDS threads created afterwards inherit it. On a shared machine this is what keeps the
+    1 kHz paths on time while other processes load the cores (measured: 50-400 ms stalls without
+    it). Without the privilege it stays at normal priority and says so.
+
+    :returns: a one-line description of the scheduling actually in effect.
+    """
+    raw = os.environ.get(RT_PRIORITY_ENV, '0').strip() or '0'
+    try:
+        prio = int(raw)
+    except ValueError:
+        return f'{RT_PRIORITY_ENV}={raw!r} is not an integer; normal scheduling'
+    if prio <= 0:
+        return 'normal scheduling'
+    prio = min(prio, 99)
+    try:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(prio))
+    except PermissionError:
+        return f'SCHED_RR {prio} not permitted; normal scheduling'
+    return f'SCHED_RR priority {prio}'
+
+
+class ClosableNode(Protocol):
+    """A node with a ``close()`` that flushes its output (statistics, bag) before destruction."""
+
+    def close(self) -> None:
+        """Flush and release what the node holds."""
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """Create the node, spin it on an events executor until shutdown, then close it.
+
+    SIGINT and SIGTERM shut the context down (rclpy's signal handlers); the node's ``close()``
+    then runs (statistics written, bag closed) and the process exits 0. A configuration error
+    is printed (naming the parameter) and gives exit code 2.
+    """
+    scheduling = apply_realtime_priority()
+    rclpy.init(args=list(args) if args is not None else sys.argv)
+    node: Node | None = None
+    try:
+        node = factory()
+        log(node).info(f'process scheduling: {scheduling}')
+        # Everything allocated so far (modules, kernels, buffers) lives for the whole run: move it
+        # out of the collector's reach, so that a full collection cannot stall a callback for
+        # tens of milliseconds (measured: 100 ms pauses about 1 s into a run without this).
+        gc.collect()
+        gc.freeze()
+        executor = EventsExecutor(context=node.context)
+        executor.add_node(node)
+        # EventsExecutor.spin() does not return on shutdown in this rclpy; spin_once does.
+        while node.context.ok():
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except _rclpy.RCLError:
+                # A callback published just as SIGINT/SIGTERM invalidated the context.
+                if node.context.ok():
+                    raise
+                break
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ConfigError, NodeConfigError) as exc:
+        print(f'configuration error: {exc}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()  # type: ignore[no-untyped-call]
+        try_shutdown()
+    return 0
