@@ -27,10 +27,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from teleop_core.metrics import GainMetrics, gain_metrics
-from teleop_core.stepper import ArmStepper, SideStepper
 
 from teleop_core.config import Side, load_config
+from teleop_core.metrics import GainMetrics, gain_metrics
+from teleop_core.stepper import ArmStepper, SideStepper
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIG = REPO / 'config' / 'teleop.yaml'

@@ -19,9 +19,9 @@ from typing import Any
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
-from teleop_channel.launcher import certify_config
 
 from launch import LaunchDescription
+from teleop_channel.launcher import certify_config
 from teleop_core.config import load_config
 
 _DEFAULT_CONFIG = str(Path(__file__).resolve().parent.parent / 'config' / 'teleop.yaml')

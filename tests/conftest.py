@@ -13,6 +13,14 @@ DEFAULT_CONFIG = ROOT / 'config' / 'teleop.yaml'
 
 
 @pytest.fixture(scope='session')
+def kernels() -> None:
+    """Compile or load the numba kernels before any node process needs them."""
+    from tests.ros_harness import warm_kernels
+
+    warm_kernels()
+
+
+@pytest.fixture(scope='session')
 def config() -> TeleopConfig:
     """The default scenario."""
     return load_config(DEFAULT_CONFIG)

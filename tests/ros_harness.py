@@ -26,9 +26,9 @@ from rclpy.context import Context
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.utilities import try_shutdown
-from teleop_core.stepper import ArmStepper, SideStepper
 
 from teleop_core.config import Side, load_config
+from teleop_core.stepper import ArmStepper, SideStepper
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIG = REPO / 'config' / 'teleop.yaml'
@@ -211,14 +211,6 @@ def probe(domain_id: int) -> Iterator[Probe]:
     finally:
         p.close()
 
-
-def lmi_available() -> bool:
-    """Whether ``teleop_lmi.certify`` can be imported (the launcher's gate)."""
-    try:
-        from teleop_lmi import certify  # type: ignore[attr-defined]  # noqa: F401, PLC0415
-    except ImportError:
-        return False
-    return True
 
 
 def launcher_argv(*args: str) -> list[str]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
+
 from teleop_channel.cdr import JointStateCodec, decode_joint_state, encode_joint_state
 from teleop_channel.wire import header_stamp_ns
 

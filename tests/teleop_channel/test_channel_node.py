@@ -10,9 +10,10 @@ import pytest
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from ros_harness import Proc, node_argv, probe, processes
 from sensor_msgs.msg import JointState
+
 from teleop_channel.cdr import JointStateCodec, decode_joint_state
+from tests.ros_harness import Proc, node_argv, probe, processes
 
 pytestmark = pytest.mark.ros
 

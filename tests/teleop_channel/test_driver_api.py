@@ -10,12 +10,12 @@ from collections import deque
 
 import numpy as np
 import pytest
-from ros_harness import CONFIG
+
+from teleop_core.config import Side, load_config
 from teleop_core.errors import SampleError
 from teleop_core.sim import simulate
 from teleop_core.stepper import ArmStepper, SideStepper
-
-from teleop_core.config import Side, load_config
+from tests.ros_harness import CONFIG
 
 
 def test_controller_on_measurements_reproduces_the_built_in_loop() -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 from rcl_interfaces.msg import ParameterType
+
 from teleop_channel.node_params import (
     arm_sim_params,
     channel_params,
@@ -12,10 +13,9 @@ from teleop_channel.node_params import (
     side_params,
 )
 from teleop_channel.ros_params import descriptor
+from teleop_core.config import Side
 from teleop_core.errors import ConfigError
 from teleop_core.params import SCHEMA, Kind, ParamSpec
-
-from teleop_core.config import Side
 
 ALL_NODE_PARAMS = [*side_params(Side.MASTER), *side_params(Side.SLAVE),
                    *arm_sim_params(Side.MASTER), *arm_sim_params(Side.SLAVE),
@@ -49,7 +49,7 @@ def test_every_shared_parameter_gets_a_faithful_descriptor(spec: ParamSpec) -> N
 @pytest.mark.parametrize('param', ALL_NODE_PARAMS, ids=[p.spec.name for p in ALL_NODE_PARAMS])
 def test_node_parameter_defaults_pass_their_own_spec(param: object) -> None:
     """Every default is valid, so a node runs without a section of its own."""
-    from teleop_channel.node_params import NodeParam  # noqa: PLC0415 - for the type only
+    from teleop_channel.node_params import NodeParam
 
     assert isinstance(param, NodeParam)
     param.spec.check(param.default)

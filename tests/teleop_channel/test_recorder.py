@@ -8,11 +8,12 @@ from pathlib import Path
 
 import pytest
 import yaml
-from ros_harness import Proc, node_argv, probe, processes
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+
 from teleop_channel.cdr import JointStateCodec, decode_joint_state
+from tests.ros_harness import Proc, node_argv, probe, processes
 
 pytestmark = pytest.mark.ros
 

@@ -12,26 +12,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from ros_harness import (
+from rosbags.rosbag2 import Reader
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from teleop_channel.cdr import decode_joint_state
+from teleop_core.config import load_config
+from tests.ros_harness import (
     CONFIG,
     Proc,
     children_of,
     cmdline,
     launcher_argv,
-    lmi_available,
     probe,
     processes,
 )
-from rosbags.rosbag2 import Reader
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
-from teleop_channel.cdr import decode_joint_state
-
-from teleop_core.config import load_config
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-GATE = [] if lmi_available() else ['--force']
 """Without teleop_lmi every configuration is uncertified: the system tests then force the run."""
 
 
@@ -51,7 +49,7 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
     bag = tmp_path / 'bag'
     launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration',
                                               str(duration), '--bag', str(bag), '--domain-id',
-                                              str(domain), *GATE), tmp_path / 'launcher.log')
+                                              str(domain)), tmp_path / 'launcher.log')
     with probe(domain) as pr, processes([launcher], domain):
         topics = ['/master/joint_states', '/slave/joint_states', '/master/remote_state',
                   '/slave/remote_state']
@@ -123,7 +121,7 @@ def test_launcher_stops_everything_and_names_a_dead_node(tmp_path: Path, kernels
     """Killing the channel makes the launcher stop the rest and exit non-zero naming it."""
     domain = 42
     launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration', '60',
-                                              '--domain-id', str(domain), *GATE),
+                                              '--domain-id', str(domain)),
                     tmp_path / 'launcher.log')
     with processes([launcher], domain):
         deadline = time.monotonic() + 30.0
@@ -142,8 +140,6 @@ def test_launcher_stops_everything_and_names_a_dead_node(tmp_path: Path, kernels
         assert all(not cmdline(k) for k in kids), 'a node outlived the launcher'
 
 
-@pytest.mark.skipif(not lmi_available(), reason='teleop_lmi.certify is not importable (branch '
-                    'lmi not merged); without it the gate refuses every configuration')
 def test_uncertified_delays_are_refused_before_any_node_starts(tmp_path: Path) -> None:
     """A configuration whose delays the LMI does not certify never starts a node."""
     domain = 43

@@ -7,9 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_harness import CONFIG, Proc, launcher_argv, lmi_available, processes
 from rosbags.rosbag2 import Reader
+
 from teleop_channel.cdr import decode_joint_state
+from tests.ros_harness import CONFIG, Proc, launcher_argv, processes
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -23,10 +24,9 @@ def test_driver_backend_with_arm_sim_synchronizes(tmp_path: Path, kernels: None)
     """
     domain, duration = 49, 8.0
     bag = tmp_path / 'bag'
-    gate = [] if lmi_available() else ['--force']
     launcher = Proc('launcher', launcher_argv(
         '--config', str(CONFIG), '--duration', str(duration), '--bag', str(bag), '--arm',
-        'driver', '--gains', 'low', '--domain-id', str(domain), *gate), tmp_path / 'l.log')
+        'driver', '--gains', 'low', '--domain-id', str(domain)), tmp_path / 'l.log')
     with processes([launcher], domain):
         code = launcher.wait(duration + 50.0)
     out = launcher.output()

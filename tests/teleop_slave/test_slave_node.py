@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
-from ros_harness import Proc, node_argv, probe, processes
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+
 from teleop_channel.side_node import CONTROLLER_STATE_FIELDS
+from tests.ros_harness import Proc, node_argv, probe, processes
 
 pytestmark = pytest.mark.ros
 

@@ -18,8 +18,6 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from teleop_core.errors import SampleError
-from teleop_core.stepper import ArmStepper
 
 from teleop_channel.cdr import JointStateCodec
 from teleop_channel.node_params import arm_sim_params
@@ -27,6 +25,8 @@ from teleop_channel.ros_params import StartTime, declare_node_params, declare_sc
 from teleop_channel.runner import run_node
 from teleop_channel.wire import CpuClock, RateStats, log, make_qos, ros_clock_ns, write_stats
 from teleop_core.config import Side
+from teleop_core.errors import SampleError
+from teleop_core.stepper import ArmStepper
 
 __all__ = ['ArmSimNode', 'main']
 

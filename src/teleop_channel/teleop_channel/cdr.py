@@ -32,7 +32,7 @@ def _string(buf: bytearray, text: str) -> None:
     buf.extend(raw)
 
 
-def encode_joint_state(stamp_ns: int, frame_id: str, names: Sequence[str],  # noqa: PLR0917
+def encode_joint_state(stamp_ns: int, frame_id: str, names: Sequence[str],
                        position: Sequence[float], velocity: Sequence[float],
                        effort: Sequence[float]) -> bytes:
     """Serialize a JointState (reference encoder; :class:`JointStateCodec` is the fast path)."""
@@ -123,7 +123,7 @@ class JointStateCodec:
             off += 16
         return out[0], out[1], out[2]
 
-    def encode(self, stamp_ns: int, q0: float, q1: float, qd0: float, qd1: float,  # noqa: PLR0917
+    def encode(self, stamp_ns: int, q0: float, q1: float, qd0: float, qd1: float,
                tau0: float,
                tau1: float) -> bytes:
         """Return the serialized JointState with these values."""

@@ -24,7 +24,6 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from teleop_core.params import SCHEMA
 
 from teleop_channel.node_params import channel_params
 from teleop_channel.ros_params import declare_node_params, declare_scenario, validate_updates
@@ -39,6 +38,7 @@ from teleop_channel.wire import (
     summary,
     write_stats,
 )
+from teleop_core.params import SCHEMA
 
 __all__ = ['DELAY_PARAMS', 'ChannelNode', 'DelayLine', 'main']
 

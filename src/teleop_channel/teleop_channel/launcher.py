@@ -46,10 +46,6 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.utilities import try_shutdown
 from rosbags.rosbag2 import Reader
-from teleop_core.errors import ConfigError, SampleError
-from teleop_core.metrics import GainMetrics, gain_metrics
-from teleop_core.sim import simulate
-from teleop_core.stepper import ArmStepper, SideStepper
 
 import teleop_channel
 import teleop_core
@@ -59,6 +55,10 @@ from teleop_channel.cdr import decode_joint_state
 from teleop_channel.errors import LaunchError
 from teleop_channel.runner import RT_PRIORITY_ENV
 from teleop_core.config import Side, TeleopConfig, load_config, parse_override
+from teleop_core.errors import ConfigError, SampleError
+from teleop_core.metrics import GainMetrics, gain_metrics
+from teleop_core.sim import simulate
+from teleop_core.stepper import ArmStepper, SideStepper
 
 __all__ = ['EXIT_CONFIG', 'EXIT_DIED', 'EXIT_REFUSED', 'EXIT_STOP', 'Gate', 'NodeProcess',
            'bag_metrics', 'certify_config', 'main', 'node_plan']
@@ -82,7 +82,7 @@ def certify_config(config: TeleopConfig) -> Gate:
     """Certify the configured delays with ``teleop_lmi`` (not certified when unavailable)."""
     try:
         # Optional at import time: the certifier lives in another package (and branch).
-        from teleop_lmi import (  # type: ignore[attr-defined,import-not-found,unused-ignore]  # noqa: PLC0415
+        from teleop_lmi import (  # type: ignore[attr-defined,import-not-found,unused-ignore]
             certify,
         )
     except ImportError as exc:

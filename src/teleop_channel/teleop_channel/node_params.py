@@ -13,9 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from teleop_core.params import Kind, ParamSpec, ParamValue
-
 from teleop_core.config import Side
+from teleop_core.params import Kind, ParamSpec, ParamValue
 
 __all__ = [
     'ARM_MODES',

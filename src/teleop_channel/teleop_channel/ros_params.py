@@ -22,13 +22,13 @@ from rcl_interfaces.msg import (
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from teleop_core.errors import ConfigError
-from teleop_core.params import SCHEMA, Kind, ParamSpec, ParamValue
 
 from teleop_channel.errors import NodeConfigError
 from teleop_channel.node_params import NodeParam
 from teleop_channel.wire import log
 from teleop_core.config import TeleopConfig, build_config
+from teleop_core.errors import ConfigError
+from teleop_core.params import SCHEMA, Kind, ParamSpec, ParamValue
 
 __all__ = ['StartTime', 'declare_node_params', 'declare_scenario', 'descriptor', 'validate_updates']
 

@@ -14,10 +14,10 @@ from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.utilities import try_shutdown
-from teleop_core.errors import ConfigError
 
 from teleop_channel.errors import NodeConfigError
 from teleop_channel.wire import log
+from teleop_core.errors import ConfigError
 
 __all__ = ['RT_PRIORITY_ENV', 'ClosableNode', 'apply_realtime_priority', 'run_node']
 

@@ -29,9 +29,6 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from teleop_core.controller import O_E, O_R, O_SAT, O_SIG2, O_TAU
-from teleop_core.errors import SampleError
-from teleop_core.stepper import SideStepper
 
 from teleop_channel.cdr import JointStateCodec, decode_joint_state
 from teleop_channel.node_params import side_params
@@ -48,6 +45,9 @@ from teleop_channel.wire import (
     write_stats,
 )
 from teleop_core.config import Side, TeleopConfig
+from teleop_core.controller import O_E, O_R, O_SAT, O_SIG2, O_TAU
+from teleop_core.errors import SampleError
+from teleop_core.stepper import SideStepper
 
 __all__ = ['CONTROLLER_STATE_FIELDS', 'SideNode', 'main', 'stamp_ns', 'to_time']
 

@@ -88,10 +88,7 @@ class ParamSpec:
             if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
                 raise ConfigError(f"parameter '{self.name}' must be a list of strings, "
                                   f'got {value!r}')
-            if self.length is not None and len(value) != self.length:
-                raise ConfigError(
-                    f"parameter '{self.name}' must have exactly {self.length} elements, "
-                    f'got {len(value)}: {list(value)!r}')
+            self._check_length(value)
             return list(value)
         if self.kind is Kind.INTEGER:
             if isinstance(value, bool) or not isinstance(value, int):
@@ -104,6 +101,15 @@ class ParamSpec:
             return x
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f"parameter '{self.name}' must be a list of numbers, got {value!r}")
+        self._check_length(value)
+        out = []
+        for i, item in enumerate(value):
+            x = self._to_float(item, f'{self.name}[{i}]')
+            self._check_range(x, item, f'{self.name}[{i}]')
+            out.append(x)
+        return out
+
+    def _check_length(self, value: list[object] | tuple[object, ...]) -> None:
         if self.length is not None and len(value) != self.length:
             raise ConfigError(
                 f"parameter '{self.name}' must have exactly {self.length} elements, "
@@ -112,12 +118,6 @@ class ParamSpec:
             raise ConfigError(
                 f"parameter '{self.name}' must have at least {self.min_length} elements, "
                 f'got {len(value)}')
-        out = []
-        for i, item in enumerate(value):
-            x = self._to_float(item, f'{self.name}[{i}]')
-            self._check_range(x, item, f'{self.name}[{i}]')
-            out.append(x)
-        return out
 
     @staticmethod
     def _to_float(value: object, name: str) -> float:
