@@ -15,9 +15,13 @@ $(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),$(p)/setup.py
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation $(foreach p,$(PACKAGES),-e $(p))
 	touch $(STAMP)
 
-# Main job: the teleoperation demo on the default configuration.
+# Main job: the teleoperation demo on the default configuration. The delays are certified by
+# teleop-lmi first, then every node runs as its own process over DDS; the run's bag, metrics
+# (teleop_run.json) and figures are left in $(OUT).
 run: $(STAMP)
-	$(BIN)/teleop-sim --config config/teleop.yaml --out $(OUT)
+	rm -rf $(OUT)/bag
+	$(BIN)/teleop-launch --config config/teleop.yaml --bag $(OUT)/bag
+	$(BIN)/teleop-report plot $(OUT)/bag --out $(OUT)
 
 # The whole test suite, then the linters.
 test: $(STAMP)

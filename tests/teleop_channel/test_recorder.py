@@ -13,6 +13,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from teleop_channel.cdr import JointStateCodec, decode_joint_state
+from teleop_core.bag import BagReader, stamp_ns
 from tests.ros_harness import Proc, node_argv, probe, processes
 
 pytestmark = pytest.mark.ros
@@ -50,6 +51,14 @@ def test_bag_is_closed_cleanly_and_complete(tmp_path: Path, sig: int, domain: in
     assert counts['/master/joint_states'] == n
     assert counts['/slave/controller_state'] == n // 10
     assert stamps == [1_000_000 * (i + 1) for i in range(n)]
+    # The report tools read the recorder's bag back with identical values.
+    with BagReader(bag) as reader:
+        got = [(stamp_ns(m), list(m.position), list(m.velocity), list(m.effort))
+               for _, _, m in reader.messages(['master/joint_states'])]
+        ctrl = [list(m.data) for _, _, m in reader.messages(['slave/controller_state'])]
+    assert got == [(1_000_000 * (i + 1), [float(i), 0.0], [0.0, 0.0], [0.0, 0.0])
+                   for i in range(n)]
+    assert ctrl == [[float(i)] for i in range(0, n, 10)]
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['version'] == 9
     assert meta['custom_data'] == {'run': 'test'}

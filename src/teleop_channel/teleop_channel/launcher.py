@@ -15,7 +15,7 @@
 4. After discovery it runs for the duration, then stops the nodes in order (operator, sides,
    arms, channel, recorder) with SIGINT, escalating to SIGTERM and SIGKILL of the process group.
    If a node dies, the rest are stopped and the exit code is 3, naming the node.
-5. It prints the run's metrics (``teleop_core.metrics.gain_metrics`` on the recorded
+5. It prints the run's metrics (``teleop_core.report.scan_bag`` on the recorded
    joint_states) and the link statistics of every node, and stores them as ``teleop_run.json``
    next to the bag.
 """
@@ -38,30 +38,38 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.utilities import try_shutdown
-from rosbags.rosbag2 import Reader
 
 import teleop_channel
 import teleop_core
 import teleop_master
 import teleop_slave
-from teleop_channel.cdr import decode_joint_state
 from teleop_channel.errors import LaunchError
 from teleop_channel.runner import RT_PRIORITY_ENV
+from teleop_core.bag import BagError
 from teleop_core.config import Side, TeleopConfig, load_config, parse_override
-from teleop_core.errors import ConfigError, SampleError
-from teleop_core.metrics import GainMetrics, gain_metrics
+from teleop_core.errors import ConfigError
+from teleop_core.metrics import GainMetrics
+from teleop_core.report import scan_bag
+from teleop_core.runlog import (
+    CUSTOM_CERTIFICATE,
+    CUSTOM_CERTIFIED,
+    CUSTOM_CONFIG,
+    CUSTOM_DURATION,
+    CUSTOM_GAINS,
+    CUSTOM_SOURCE,
+    CUSTOM_WARNING,
+)
 from teleop_core.sim import simulate
 from teleop_core.stepper import ArmStepper, SideStepper
 
 __all__ = ['EXIT_CONFIG', 'EXIT_DIED', 'EXIT_REFUSED', 'EXIT_STOP', 'Gate', 'NodeProcess',
-           'bag_metrics', 'certify_config', 'main', 'node_plan']
+           'certify_config', 'main', 'node_plan']
 
 EXIT_REFUSED = 1
 EXIT_CONFIG = 2
@@ -149,8 +157,8 @@ def _package_paths() -> list[str]:
     return paths
 
 
-TIMED_NODES = ('operator', 'master', 'slave', 'master_arm', 'slave_arm')
-"""Nodes that run on the scenario clock and get the common start time after discovery."""
+TIMED_NODES = ('operator', 'master', 'slave', 'master_arm', 'slave_arm', 'recorder')
+"""Nodes that get the common start time after discovery (the recorder stores it in the bag)."""
 
 
 def node_plan(args: argparse.Namespace, config_path: str, run_dir: Path,
@@ -256,32 +264,6 @@ def _discover_and_start(names: Sequence[str], domain_id: int, timeout: float,
         try_shutdown(context=ctx)
 
 
-def bag_metrics(bag: Path, start_ns: int, duration: float) -> tuple[GainMetrics, int]:
-    """Gain metrics of a recorded run from master/ and slave/joint_states (common stamps).
-
-    :returns: the metrics and the number of common samples.
-    :raises SampleError: fewer than two common samples.
-    """
-    series: dict[str, dict[int, tuple[float, ...]]] = {'/master/joint_states': {},
-                                                      '/slave/joint_states': {}}
-    end_ns = start_ns + round(duration * 1e9)
-    with Reader(bag) as reader:
-        conns = [c for c in reader.connections if c.topic in series]
-        for conn, _, data in reader.messages(connections=conns):
-            stamp, q, _, tau = decode_joint_state(bytes(data))
-            if start_ns <= stamp <= end_ns:
-                series[conn.topic][stamp] = (*q, *tau)
-    m, s = series['/master/joint_states'], series['/slave/joint_states']
-    common = sorted(set(m) & set(s))
-    if len(common) < 2:
-        raise SampleError(f'bag {bag} holds {len(common)} common master/slave samples; '
-                          'cannot compute metrics')
-    t = (np.array(common, dtype=np.int64) - start_ns) * 1e-9
-    mm = np.array([m[k] for k in common])
-    ss = np.array([s[k] for k in common])
-    return gain_metrics(t, mm[:, 0:2], ss[:, 0:2], mm[:, 2:4]), len(common)
-
-
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='teleop-launch', description=__doc__.split('\n\n')[0])
     p.add_argument('--config', required=True, help='ROS 2 parameter file (config/teleop.yaml)')
@@ -360,9 +342,14 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
     verdict = 'CERTIFIED' if gate.certified else 'NOT CERTIFIED'
     text = gate.message if gate.message.startswith(verdict) else f'{verdict}: {gate.message}'
     print(f'LMI gate: {text}')
-    custom = [f'teleop.gains={config.gains}', f'teleop.config={Path(args.config).resolve()}',
-              f'teleop.certified={str(gate.certified).lower()}',
-              f'teleop.certificate={gate.message}']
+    custom = [f'{CUSTOM_GAINS}={config.gains}',
+              f'{CUSTOM_CONFIG}={Path(args.config).resolve()}',
+              f'{CUSTOM_CERTIFIED}={str(gate.certified).lower()}',
+              f'{CUSTOM_CERTIFICATE}={gate.message}', f'{CUSTOM_SOURCE}=teleop-launch',
+              f'teleop.k={config.controller.k:g}', f'teleop.a={config.controller.a:g}',
+              f'teleop.forward_delay={config.forward_delay:g}',
+              f'teleop.backward_delay={config.backward_delay:g}',
+              f'{CUSTOM_DURATION}={config.duration:g}']
     if not gate.certified:
         if not args.force:
             print('teleop-launch: refusing to start: the configured delays are not certified '
@@ -371,7 +358,7 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
         warning = ('WARNING: FORCED RUN: the configured delays are NOT certified by the LMI '
                    f'gate ({gate.message}); stability is not guaranteed')
         print('!' * 78 + f'\n{warning}\n' + '!' * 78, file=sys.stderr)
-        custom.append(f'teleop.warning={warning}')
+        custom.append(f'{CUSTOM_WARNING}={warning}')
 
     # Load the compiled kernels once here, so that every node finds them in the on-disk cache.
     SideStepper(config, Side.MASTER, builtin_operator=False).advance(1)
@@ -445,11 +432,16 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
                                        'forced': not gate.certified},
                               'nodes': stats}
     try:
-        metrics, samples = bag_metrics(bag, start_ns, config.duration)
-    except SampleError as exc:
+        scanned = scan_bag(bag, window=(start_ns, start_ns + round(config.duration * 1e9)))
+    except BagError as exc:
         print(f'teleop-launch: {exc}', file=sys.stderr)
         return EXIT_STOP
-    _print_metrics(metrics, samples)
+    if scanned.metrics is None or scanned.error:
+        print(f'teleop-launch: the bag {bag} gives no metrics: '
+              f"{scanned.error or 'no common master/slave samples'}", file=sys.stderr)
+        return EXIT_STOP
+    metrics = scanned.metrics
+    _print_metrics(metrics, metrics.samples)
     report['metrics'] = metrics.to_dict()
     if args.compare:
         offline = simulate(config).metrics

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from teleop_core.config import Side
 from teleop_core.params import Kind, ParamSpec, ParamValue
+from teleop_core.runlog import RUN_TOPICS
 
 __all__ = [
     'ARM_MODES',
@@ -176,18 +177,13 @@ def recorder_params() -> list[NodeParam]:
     """Parameters of the bag recorder."""
     return [
         NodeParam(ParamSpec('bag', _S, 'directory of the new bag (must not exist)'), ''),
-        NodeParam(ParamSpec('topics', Kind.STRING_ARRAY, 'topics to record'), [
-            'master/joint_states', 'slave/joint_states', 'master/remote_state',
-            'slave/remote_state', 'master/controller_state', 'slave/controller_state',
-            'master/operator_force']),
+        NodeParam(ParamSpec('topics', Kind.STRING_ARRAY, 'topics to record'),
+                  list(RUN_TOPICS)),
         NodeParam(ParamSpec('types', Kind.STRING_ARRAY, 'message type of each topic, same order '
-                            "('pkg/msg/Type')"), [
-            'sensor_msgs/msg/JointState', 'sensor_msgs/msg/JointState',
-            'sensor_msgs/msg/JointState', 'sensor_msgs/msg/JointState',
-            'std_msgs/msg/Float64MultiArray', 'std_msgs/msg/Float64MultiArray',
-            'geometry_msgs/msg/WrenchStamped']),
+                            "('pkg/msg/Type')"), list(RUN_TOPICS.values())),
         NodeParam(ParamSpec('custom_data', Kind.STRING_ARRAY, "entries 'key=value' stored in "
                             "the bag metadata's custom_data"), ['']),
+        _start(),
         *_qos(),
         _stats(),
     ]

@@ -29,9 +29,10 @@ from rosbags.typesys import Stores, get_typestore
 
 from teleop_channel.errors import NodeConfigError
 from teleop_channel.node_params import recorder_params
-from teleop_channel.ros_params import declare_node_params
+from teleop_channel.ros_params import StartTime, declare_node_params
 from teleop_channel.runner import run_node
 from teleop_channel.wire import CpuClock, log, make_qos, write_stats
+from teleop_core.runlog import CUSTOM_START_NS
 
 __all__ = ['RecorderNode', 'bag_qos', 'main']
 
@@ -86,6 +87,10 @@ class RecorderNode(Node):
                 self.writer.set_custom_data(key, value)
         self.writer.open()
         self._open = True
+        start = p['start_time_ns']
+        assert isinstance(start, int)
+        # Recorded in the metadata at close, so that reports know the scenario window.
+        self._start = StartTime(self, start)
         self.counts: dict[str, int] = {}
         for topic, typ in zip(topics, types, strict=True):
             full = self.resolve_topic_name(str(topic))
@@ -110,6 +115,8 @@ class RecorderNode(Node):
         """Close the bag (index and metadata written)."""
         if self._open:
             self._open = False
+            if self._start.is_set:
+                self.writer.set_custom_data(CUSTOM_START_NS, str(self._start.ns))
             self.writer.close()
             total = sum(self.counts.values())
             cpu = self._cpu.to_dict()

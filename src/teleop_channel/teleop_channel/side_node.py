@@ -47,16 +47,14 @@ from teleop_channel.wire import (
 from teleop_core.config import Side, TeleopConfig
 from teleop_core.controller import O_E, O_R, O_SAT, O_SIG2, O_TAU
 from teleop_core.errors import SampleError
+from teleop_core.runlog import CONTROLLER_STATE_FIELDS
 from teleop_core.stepper import SideStepper
 
-__all__ = ['CONTROLLER_STATE_FIELDS', 'SideNode', 'main', 'stamp_ns', 'to_time']
+__all__ = ['SideNode', 'main', 'stamp_ns', 'to_time']
 
 _MAX_PREDICTION_STEPS = 40
 """Longest prediction of a measurement in driver mode (40 steps = 10 ms at the default dt)."""
 
-CONTROLLER_STATE_FIELDS = ('t', 'r1', 'r2', 'e1', 'e2', 'theta_hat', 'd_hat', 'sigma_sq',
-                           'tau1', 'tau2', 'saturated')
-"""Layout of ``controller_state.data`` (also in ``layout.dim[0].label``)."""
 
 
 def to_time(t_ns: int) -> Time:

@@ -25,8 +25,10 @@ from teleop_core.plots import RunSignals
 from teleop_core.runlog import (
     CONTROLLER_STATE_FIELDS,
     CUSTOM_CERTIFIED,
+    CUSTOM_DURATION,
     CUSTOM_GAINS,
     CUSTOM_SOURCE,
+    CUSTOM_START_NS,
 )
 from teleop_core.sim import run_title
 
@@ -164,12 +166,14 @@ class BagReport:
 class _Pairing:
     """Pairs master and slave joint states by stamp, in order, with bounded memory."""
 
-    def __init__(self, acc: GainMetricsAccumulator, series: Series | None, stride: int):
+    def __init__(self, acc: GainMetricsAccumulator, series: Series | None, stride: int,
+                 window: tuple[int, int] | None):
         self.pending: dict[str, deque[tuple[int, Any]]] = {s: deque() for s in SIDES}
         self.acc = acc
         self.series = series
         self.stride = stride
-        self.t0: int | None = None
+        self.window = window
+        self.t0: int | None = None if window is None else window[0]
         self.paired = 0
         self.buf: list[tuple[float, float, float, float, float, float, float, float, float]] = []
 
@@ -188,6 +192,8 @@ class _Pairing:
                 self.pending[side].popleft()
 
     def _emit(self, ns: int, m: Any, s: Any) -> None:
+        if self.window is not None and not self.window[0] <= ns <= self.window[1]:
+            return
         if self.t0 is None:
             self.t0 = ns
         t = (ns - self.t0) * 1e-9
@@ -253,10 +259,11 @@ def _decimation(info: BagInfo, max_points: int) -> int:
 class _Scanner:
     """The per-message work of :func:`scan_bag`, by topic kind."""
 
-    def __init__(self, info: BagInfo, series: bool, max_points: int):
+    def __init__(self, info: BagInfo, series: bool, max_points: int,
+                 window: tuple[int, int] | None):
         self.series = Series() if series else None
         self.acc = GainMetricsAccumulator()
-        self.pairing = _Pairing(self.acc, self.series, _decimation(info, max_points))
+        self.pairing = _Pairing(self.acc, self.series, _decimation(info, max_points), window)
         self.grids = {s: _Grid() for s in SIDES}
         self.delays = {s: _Histogram() for s in SIDES}
         self.sent: dict[str, deque[int]] = {s: deque() for s in SIDES}  # stamps sent *to* s
@@ -332,16 +339,28 @@ class _Scanner:
             series=self.series, error=error)
 
 
-def scan_bag(path: str | Path, *, series: bool = False, max_points: int = 20_000) -> BagReport:
+def _window(info: BagInfo) -> tuple[int, int] | None:
+    try:
+        start = int(info.custom[CUSTOM_START_NS])
+        return start, start + round(float(info.custom[CUSTOM_DURATION]) * 1e9)
+    except (KeyError, ValueError):
+        return None
+
+
+def scan_bag(path: str | Path, *, series: bool = False, max_points: int = 20_000,
+             window: tuple[int, int] | None = None) -> BagReport:
     """Read a run's bag once and compute the report.
 
     :param series: also collect decimated series for the figures (``max_points`` per signal).
+    :param window: stamps [start, end] (ns) of the scenario; gain metrics and series use only
+        joint states inside it, with t = 0 at ``start``. Default: the window the recorder stored
+        in the bag's metadata (``teleop.start_ns``, ``teleop.duration``), else the whole bag.
     :raises BagError: the bag cannot be opened at all. A bag that breaks off part-way does not
         raise: the report holds what was readable and ``error`` says what went wrong.
     """
     with BagReader(path) as reader:
         info = reader.info()
-        scanner = _Scanner(info, series, max_points)
+        scanner = _Scanner(info, series, max_points, window or _window(info))
         error = None
         try:
             for topic, ns, msg in reader.messages():

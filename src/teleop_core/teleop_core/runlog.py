@@ -13,8 +13,10 @@ __all__ = [
     'CUSTOM_CERTIFICATE',
     'CUSTOM_CERTIFIED',
     'CUSTOM_CONFIG',
+    'CUSTOM_DURATION',
     'CUSTOM_GAINS',
     'CUSTOM_SOURCE',
+    'CUSTOM_START_NS',
     'CUSTOM_WARNING',
     'FLOAT64_ARRAY',
     'JOINT_STATE',
@@ -55,6 +57,9 @@ CUSTOM_CERTIFIED = 'teleop.certified'
 CUSTOM_CERTIFICATE = 'teleop.certificate'
 CUSTOM_WARNING = 'teleop.warning'
 CUSTOM_SOURCE = 'teleop.source'
+CUSTOM_START_NS = 'teleop.start_ns'
+"""Stamp of the scenario start t = 0, ns; with CUSTOM_DURATION it bounds the metrics window."""
+CUSTOM_DURATION = 'teleop.duration'
 
 
 def joint_names(side: str) -> list[str]:

@@ -23,6 +23,7 @@ from typing import Any
 
 from teleop_core.bag import BagError, BagReader
 from teleop_core.report import BagReport, scan_bag
+from teleop_core.runlog import CUSTOM_GAINS
 
 __all__ = ['main']
 
@@ -145,7 +146,7 @@ def _compare(args: argparse.Namespace) -> int:
     rows: list[dict[str, Any]] = []
     for r in reports:
         m = r.metrics
-        rows.append({'bag': r.info.path, 'gains': r.info.custom.get('teleop.gains', '?'),
+        rows.append({'bag': r.info.path, 'gains': r.info.custom.get(CUSTOM_GAINS, '?'),
                      **({} if m is None else m.to_dict()),
                      'delay_to_slave_ms': r.delays['to_slave'].median_ms,
                      'delay_to_master_ms': r.delays['to_master'].median_ms})

@@ -103,10 +103,13 @@ def sim_bag_metadata(config: TeleopConfig) -> dict[str, str]:
     from teleop_core.runlog import (
         CUSTOM_CERTIFIED,
         CUSTOM_CONFIG,
+        CUSTOM_DURATION,
         CUSTOM_GAINS,
         CUSTOM_SOURCE,
+        CUSTOM_START_NS,
     )
     return {CUSTOM_GAINS: config.gains, CUSTOM_CONFIG: str(config.source),
+            CUSTOM_START_NS: '0', CUSTOM_DURATION: f'{config.duration:g}',
             CUSTOM_CERTIFIED: 'not checked (offline run)', CUSTOM_SOURCE: 'teleop-sim',
             'teleop.k': f'{config.controller.k:g}', 'teleop.a': f'{config.controller.a:g}',
             'teleop.forward_delay': f'{config.forward_delay:g}',
