@@ -141,8 +141,9 @@ class BagReport:
         if self.series is None:
             raise ValueError('scan the bag with series=True to plot it')
         a = self.series.arrays()
-        gains = self.info.custom.get(CUSTOM_GAINS, Path(self.info.path).name)
-        return RunSignals(title=self.title(), label=f'{gains} ({Path(self.info.path).name})',
+        gains = self.info.custom.get(CUSTOM_GAINS, '?')
+        source = self.info.custom.get(CUSTOM_SOURCE, Path(self.info.path).name)
+        return RunSignals(title=self.title(), label=f'{gains} ({source})',
                           t=a['t'], q_master=a['q_master'], q_slave=a['q_slave'],
                           tau_master=a['tau_master'], tau_slave=a['tau_slave'],
                           estimates_master=a['estimates_master'],
@@ -250,9 +251,9 @@ class _Grid:
                 'lost': int(expected - self.count), 'reordered': self.reordered}
 
 
-def _decimation(info: BagInfo, max_points: int) -> int:
+def _decimation(info: BagInfo, max_points: int, *topics: str) -> int:
     counts = {t.name.lstrip('/'): t.count for t in info.topics}
-    n = min(counts.get('master/joint_states', 0), counts.get('slave/joint_states', 0))
+    n = max(counts.get(t, 0) for t in topics)
     return max(1, math.ceil(n / max_points)) if max_points > 0 else 1
 
 
@@ -263,7 +264,13 @@ class _Scanner:
                  window: tuple[int, int] | None):
         self.series = Series() if series else None
         self.acc = GainMetricsAccumulator()
-        self.pairing = _Pairing(self.acc, self.series, _decimation(info, max_points), window)
+        self.pairing = _Pairing(self.acc, self.series,
+                                _decimation(info, max_points, 'master/joint_states',
+                                            'slave/joint_states'), window)
+        self.ctrl_stride = _decimation(info, max_points, 'master/controller_state',
+                                       'slave/controller_state')
+        self.force_stride = _decimation(info, max_points, 'master/operator_force')
+        self.force_count = 0
         self.grids = {s: _Grid() for s in SIDES}
         self.delays = {s: _Histogram() for s in SIDES}
         self.sent: dict[str, deque[int]] = {s: deque() for s in SIDES}  # stamps sent *to* s
@@ -271,12 +278,10 @@ class _Scanner:
         self.reordered = dict.fromkeys(SIDES, 0)
         self.last_remote: dict[str, int] = {}
         self.sat = {s: [0, 0] for s in SIDES}
-        self.t0: int | None = None
         self.last_ns = 0
 
     def joint_states(self, side: str, msg: Any) -> None:
         st = stamp_ns(msg)
-        self.t0 = st if self.t0 is None else self.t0
         self.grids[side].add(st)
         self.pairing.add(side, st, msg)
         self.sent['slave' if side == 'master' else 'master'].append(st)
@@ -298,15 +303,24 @@ class _Scanner:
         data = msg.data
         self.sat[side][0] += int(data[CONTROLLER_STATE_FIELDS.index('saturated')] > 0.5)
         self.sat[side][1] += 1
-        if self.series is not None:
+        if (self.series is not None and (self.sat[side][1] - 1) % self.ctrl_stride == 0
+                and self._in_window_s(float(data[0]))):
             self.series.estimates[side].append(
                 (float(data[0]), float(data[CONTROLLER_STATE_FIELDS.index('theta_hat')]),
                  float(data[CONTROLLER_STATE_FIELDS.index('d_hat')])))
 
     def operator_force(self, msg: Any) -> None:
-        if self.series is not None and self.t0 is not None:
-            self.series.operator.append(((stamp_ns(msg) - self.t0) * 1e-9,
-                                         float(msg.wrench.force.x)))
+        t0 = self.pairing.t0
+        self.force_count += 1
+        if (self.series is not None and t0 is not None
+                and (self.force_count - 1) % self.force_stride == 0):
+            t = (stamp_ns(msg) - t0) * 1e-9
+            if self._in_window_s(t):
+                self.series.operator.append((t, float(msg.wrench.force.x)))
+
+    def _in_window_s(self, t: float) -> bool:
+        w = self.pairing.window
+        return w is None or 0.0 <= t <= (w[1] - w[0]) * 1e-9
 
     def feed(self, topic: str, ns: int, msg: Any) -> None:
         self.last_ns = ns
