@@ -14,8 +14,7 @@ import numpy as np
 
 from teleop_core.errors import SampleError
 
-__all__ = ['SETTLING_THRESHOLD', 'GainMetrics', 'GainMetricsAccumulator', 'gain_metrics',
-           'settling_time']
+__all__ = ['SETTLING_THRESHOLD', 'GainMetrics', 'GainMetricsAccumulator', 'gain_metrics']
 
 SETTLING_THRESHOLD = 0.05
 """rad; |e1| must stay below this for the run to count as settled."""
@@ -37,22 +36,6 @@ class GainMetrics:
     def to_dict(self) -> dict[str, float | int | None]:
         """Plain dict with the documented key names (units in the README)."""
         return asdict(self)
-
-
-def settling_time(t: np.ndarray, err: np.ndarray,
-                  threshold: float = SETTLING_THRESHOLD) -> float | None:
-    """First time after which ``|err|`` stays below ``threshold``.
-
-    None if the last sample is not below it (the run never settles); ``t[0]`` if it never leaves
-    the band.
-    """
-    above = np.flatnonzero(np.abs(err) >= threshold)
-    if above.size == 0:
-        return float(t[0])
-    last = int(above[-1])
-    if last == t.size - 1:
-        return None
-    return float(t[last + 1])
 
 
 class GainMetricsAccumulator:
