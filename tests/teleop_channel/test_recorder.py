@@ -61,7 +61,8 @@ def test_bag_is_closed_cleanly_and_complete(tmp_path: Path, sig: int, domain: in
     assert ctrl == [[float(i)] for i in range(0, n, 10)]
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['version'] == 9
-    assert meta['custom_data'] == {'run': 'test'}
+    assert meta['custom_data']['run'] == 'test'
+    assert int(meta['custom_data']['teleop.start_ns']) > 0  # start_time_ns 0: the node's start
     for topic in meta['topics_with_message_count']:
         qos = topic['topic_metadata']['offered_qos_profiles']
         assert qos

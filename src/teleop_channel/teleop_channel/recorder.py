@@ -15,15 +15,7 @@ from pathlib import Path
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosbags.interfaces import (
-    Connection,
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
+from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -32,22 +24,16 @@ from teleop_channel.node_params import recorder_params
 from teleop_channel.ros_params import StartTime, declare_node_params
 from teleop_channel.runner import run_node
 from teleop_channel.wire import CpuClock, log, make_qos, write_stats
+from teleop_core.bag import bag_qos
 from teleop_core.runlog import CUSTOM_START_NS
 
-__all__ = ['RecorderNode', 'bag_qos', 'main']
+__all__ = ['RecorderNode', 'main']
 
-_ZERO = QosTime(sec=0, nsec=0)
-_INFINITE = QosTime(sec=9223372036, nsec=854775807)
-
-
-def bag_qos(profile: QoSProfile) -> Qos:
-    """Describe a keep-last, volatile profile the way rosbags stores it."""
-    reliable = profile.reliability == ReliabilityPolicy.RELIABLE
-    return Qos(history=QosHistory.KEEP_LAST, depth=int(profile.depth),
-               reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-               durability=QosDurability.VOLATILE, deadline=_INFINITE, lifespan=_INFINITE,
-               liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=_INFINITE,
-               avoid_ros_namespace_conventions=False)
+def _bag_qos(profile: QoSProfile) -> Qos:
+    """The subscription profile, described the way rosbags stores it."""
+    qos: Qos = bag_qos(reliable=profile.reliability == ReliabilityPolicy.RELIABLE,
+                       depth=int(profile.depth))
+    return qos
 
 
 def _msg_class(name: str) -> type:
@@ -95,7 +81,7 @@ class RecorderNode(Node):
         for topic, typ in zip(topics, types, strict=True):
             full = self.resolve_topic_name(str(topic))
             conn = self.writer.add_connection(full, str(typ), typestore=store,
-                                              offered_qos_profiles=[bag_qos(qos)])
+                                              offered_qos_profiles=[_bag_qos(qos)])
             self.counts[full] = 0
             self.create_subscription(_msg_class(str(typ)), str(topic),
                                      self._writer_for(conn, full), qos, raw=True)

@@ -33,7 +33,8 @@ from teleop_core.runlog import (
 )
 from teleop_core.sim import SideLog, SimResult
 
-__all__ = ['BagError', 'BagInfo', 'BagReadError', 'BagReader', 'TopicSummary', 'write_sim_bag']
+__all__ = ['BagError', 'BagInfo', 'BagReadError', 'BagReader', 'McapScan', 'TopicSummary',
+           'bag_qos', 'stamp_ns', 'write_sim_bag']
 
 
 class BagError(TeleopError):
@@ -49,7 +50,8 @@ def _typestore() -> Any:
     return get_typestore(Stores.ROS2_JAZZY)
 
 
-def _qos() -> Any:
+def bag_qos(*, reliable: bool = True, depth: int = 1000) -> Any:
+    """A keep-last, volatile QoS profile as rosbags stores it in ``offered_qos_profiles``."""
     from rosbags.interfaces import (
         Qos,
         QosDurability,
@@ -59,7 +61,8 @@ def _qos() -> Any:
         QosTime,
     )
     never = QosTime(sec=9223372036, nsec=854775807)
-    return Qos(history=QosHistory.KEEP_LAST, depth=1000, reliability=QosReliability.RELIABLE,
+    return Qos(history=QosHistory.KEEP_LAST, depth=depth,
+               reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
                durability=QosDurability.VOLATILE, deadline=never, lifespan=never,
                liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=never,
                avoid_ros_namespace_conventions=False)
@@ -145,7 +148,7 @@ def write_sim_bag(result: SimResult, path: str | Path, *,
     try:
         # Fully qualified names, as a recorder in the root namespace stores them.
         conns = {topic: writer.add_connection('/' + topic, msgtype, typestore=build.ts,
-                                              offered_qos_profiles=[_qos()])
+                                              offered_qos_profiles=[bag_qos()])
                  for topic, msgtype in RUN_TOPICS.items()}
         for key, value in (custom or {}).items():
             writer.set_custom_data(key, value)
