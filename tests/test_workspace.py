@@ -39,3 +39,39 @@ def test_core_never_imports_rclpy() -> None:
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                      else [node.module or ''] if isinstance(node, ast.ImportFrom) else [])
             assert not any(n.split('.')[0] == 'rclpy' for n in names), path
+
+
+def _console_scripts(pkg: str) -> dict[str, str]:
+    tree = ast.parse((ROOT / 'src' / pkg / 'setup.py').read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Dict):
+            for key, value in zip(node.keys, node.values, strict=True):
+                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
+                    assert isinstance(value, ast.List)
+                    entries = [ast.literal_eval(e) for e in value.elts]
+                    return dict(tuple(s.strip() for s in e.split('=')) for e in entries)
+    return {}
+
+
+def test_launch_file_starts_executables_the_packages_install() -> None:
+    """The launch file starts only executables that its packages install.
+
+    Every Node(package=..., executable=...) is a console script of that package, and every
+    entry point names an importable callable.
+    """
+    import importlib
+
+    tree = ast.parse((ROOT / 'launch' / 'teleop.launch.py').read_text())
+    nodes = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, 'id', None) == 'Node':
+            kw = {k.arg: ast.literal_eval(k.value) for k in node.keywords
+                  if k.arg in ('package', 'executable')}
+            nodes.append((kw['package'], kw['executable']))
+    assert {exe for _, exe in nodes} >= {'master', 'slave', 'channel', 'operator', 'recorder'}
+    for pkg, exe in nodes:
+        assert exe in _console_scripts(pkg), (pkg, exe)
+    for pkg in PACKAGES:
+        for target in _console_scripts(pkg).values():
+            module, _, func = target.partition(':')
+            assert callable(getattr(importlib.import_module(module), func)), target
