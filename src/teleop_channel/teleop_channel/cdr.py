@@ -56,15 +56,8 @@ def _align(off: int, align: int) -> int:
     return off + (-(off - 4) % align)
 
 
-def decode_joint_state(data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...],
-                                             tuple[float, ...]]:
-    """(stamp_ns, position, velocity, effort) of a serialized little-endian JointState.
-
-    :raises ValueError: big-endian or truncated data.
-    """
-    if len(data) < 16 or data[1] not in (0x01, 0x03):
-        raise ValueError('expected a little-endian CDR JointState')
-    sec, nsec = _STAMP.unpack_from(data, 4)
+def _skip_frame_and_names(data: bytes) -> int:
+    """Offset just past header.frame_id and the name list of a serialized JointState."""
     off = 12
     (n,) = _U32.unpack_from(data, off)
     off += 4 + n
@@ -75,6 +68,19 @@ def decode_joint_state(data: bytes) -> tuple[int, tuple[float, ...], tuple[float
         off = _align(off, 4)
         (n,) = _U32.unpack_from(data, off)
         off += 4 + n
+    return off
+
+
+def decode_joint_state(data: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...],
+                                             tuple[float, ...]]:
+    """(stamp_ns, position, velocity, effort) of a serialized little-endian JointState.
+
+    :raises ValueError: big-endian or truncated data.
+    """
+    if len(data) < 16 or data[1] not in (0x01, 0x03):
+        raise ValueError('expected a little-endian CDR JointState')
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    off = _skip_frame_and_names(data)
     arrays = []
     for _ in range(3):
         off = _align(off, 4)
@@ -105,16 +111,7 @@ class JointStateCodec:
 
     @staticmethod
     def _find_offsets(template: bytes) -> tuple[int, int, int]:
-        off = 12
-        (n,) = _U32.unpack_from(template, off)
-        off += 4 + n
-        off = _align(off, 4)
-        (count,) = _U32.unpack_from(template, off)
-        off += 4
-        for _ in range(count):
-            off = _align(off, 4)
-            (n,) = _U32.unpack_from(template, off)
-            off += 4 + n
+        off = _skip_frame_and_names(template)
         out = []
         for _ in range(3):
             off = _align(off, 4) + 4

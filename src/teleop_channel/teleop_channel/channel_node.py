@@ -40,13 +40,17 @@ from teleop_channel.wire import (
 )
 from teleop_core.params import SCHEMA
 
-__all__ = ['DELAY_PARAMS', 'ChannelNode', 'DelayLine', 'main']
+__all__ = ['DELAY_PARAMS', 'ChannelNode', 'RawDelayQueue', 'main']
 
 DELAY_PARAMS = ('channel.forward_delay', 'channel.backward_delay')
 
 
-class DelayLine:
-    """FIFO of (stamp, bytes) released at stamp + delay, with delivery-error statistics."""
+class RawDelayQueue:
+    """FIFO of serialized samples (stamp, bytes) released at stamp + delay, with statistics.
+
+    The same rule as :class:`teleop_core.delay.DelayLine` (due at stamp + T, order kept), on
+    the raw bytes the channel forwards without decoding; the delay may change at run time.
+    """
 
     def __init__(self, name: str, delay_ns: int, capacity: int = 1 << 19):
         self.name = name
@@ -94,8 +98,8 @@ class ChannelNode(Node):
         self._lead_ns = round(lead * 1e9)
         self._cond = threading.Condition()
         self._running = True
-        self.forward = DelayLine('forward', round(config.forward_delay * 1e9))
-        self.backward = DelayLine('backward', round(config.backward_delay * 1e9))
+        self.forward = RawDelayQueue('forward', round(config.forward_delay * 1e9))
+        self.backward = RawDelayQueue('backward', round(config.backward_delay * 1e9))
         self._pub_fwd = self.create_publisher(JointState, str(p['topics.to_slave']), qos)
         self._pub_bwd = self.create_publisher(JointState, str(p['topics.to_master']), qos)
         self._lines = ((self.forward, self._pub_fwd), (self.backward, self._pub_bwd))
@@ -118,7 +122,7 @@ class ChannelNode(Node):
             f"{config.backward_delay * 1e3:g} ms ({p['topics.slave_state']} -> "
             f"{p['topics.to_master']}), delivery lead {lead * 1e3:g} ms")
 
-    def _push(self, line: DelayLine, data: bytes) -> None:
+    def _push(self, line: RawDelayQueue, data: bytes) -> None:
         stamp = header_stamp_ns(data)
         with self._cond:
             line.queue.append((stamp, data))
