@@ -49,6 +49,13 @@ def test_bad_input_exits_2(argv: list[str], capsys: pytest.CaptureFixture[str]) 
     assert 'error' in capsys.readouterr().err
 
 
+def test_existing_bag_directory_is_refused_before_running(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / 'bag').mkdir()
+    assert main(['--config', CFG, '--duration', '1', '--bag', str(tmp_path / 'bag')]) == 2
+    assert 'exists already' in capsys.readouterr().err
+
+
 def test_bad_argument_exits_2() -> None:
     with pytest.raises(SystemExit) as exc:
         main(['--gains', 'medium'])

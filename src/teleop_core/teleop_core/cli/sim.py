@@ -15,8 +15,10 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
+from teleop_core.bag import BagError
 from teleop_core.config import TeleopConfig, load_config, parse_override
 from teleop_core.errors import ConfigError
 from teleop_core.params import GAIN_PRESETS
@@ -143,6 +145,8 @@ def run(argv: Sequence[str]) -> int:
     """The single-run command."""
     args = _run_parser().parse_args(argv)
     config = _load(args, args.gains)
+    if args.bag and Path(args.bag).exists():
+        raise BagError(f'{args.bag} exists already, not overwriting; pick a new --bag directory')
     result = _simulate(config, not args.no_progress, f'teleop-sim {config.gains}')
     metrics = result.metrics.to_dict()
     figures: list[str] = []
@@ -235,7 +239,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return EXIT_BAD_INPUT
             return study(args[2:])
         return run(args)
-    except ConfigError as exc:
+    except (ConfigError, BagError) as exc:
         print(f'teleop-sim: error: {exc}', file=sys.stderr)
         return EXIT_BAD_INPUT
 
