@@ -281,6 +281,15 @@ class FoldedArm(TwoLinkArm):
         if self.op_forces.size and self.op_forces.size != self.op_times.size + 1:
             raise ValueError('operator_forces must have one element more than operator_times')
 
+    def set_external_force(self, fx: float, fy: float) -> None:
+        """Task-space force on the end effector, added to the configured constant one.
+
+        :raises SampleError: a non-finite component.
+        """
+        f = vec2((fx, fy), 'external force')
+        self.params[P_FX] = self.side.external_force[0] + f[0]
+        self.params[P_FY] = self.side.external_force[1] + f[1]
+
     def folded_mass_matrix(self, q: object) -> np.ndarray:
         """M_i(q) = M_q + J^T M_k J."""
         return folded_terms(self.params, vec2(q, 'q'), np.zeros(2))[0]

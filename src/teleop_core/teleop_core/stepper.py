@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from teleop_core._jit import njit
-from teleop_core.arm import P_FX, P_FY, FoldedArm, rk4_step
+from teleop_core.arm import FoldedArm, rk4_step
 from teleop_core.config import Side, TeleopConfig
 from teleop_core.controller import (
     O_SIZE,
@@ -79,18 +79,15 @@ class SideStepper:
         # History before t = 0: the remote side's initial state, at rest.
         s[S_QR:S_QR + 2] = config.side(self.side.remote).q0
         self.out = np.zeros(O_SIZE)
-        self._base_force = (float(sc.external_force[0]), float(sc.external_force[1]))
 
     def set_external_force(self, fx: float, fy: float) -> None:
-        """Set the task-space force on the end effector on top of the configured constant one.
+        """Task-space force on the end effector on top of the configured constant one.
 
         Held until the next call (the operator force received as a message).
 
         :raises SampleError: a non-finite component.
         """
-        f = vec2((fx, fy), 'external force')
-        self.arm.params[P_FX] = self._base_force[0] + f[0]
-        self.arm.params[P_FY] = self._base_force[1] + f[1]
+        self.arm.set_external_force(fx, fy)
 
     @property
     def state(self) -> np.ndarray:
@@ -188,7 +185,6 @@ class ArmStepper:
         self.x = np.array([sc.q0[0], sc.q0[1], sc.qd0[0], sc.qd0[1]], dtype=np.float64)
         self.tau = np.zeros(2)
         self._no_op = np.zeros(0)
-        self._base_force = (float(sc.external_force[0]), float(sc.external_force[1]))
 
     @property
     def t_ns(self) -> int:
@@ -207,9 +203,7 @@ class ArmStepper:
 
         :raises SampleError: a non-finite component.
         """
-        f = vec2((fx, fy), 'external force')
-        self.arm.params[P_FX] = self._base_force[0] + f[0]
-        self.arm.params[P_FY] = self._base_force[1] + f[1]
+        self.arm.set_external_force(fx, fy)
 
     def advance(self, n: int) -> None:
         """Integrate ``n`` RK4 steps with the held torque."""
