@@ -127,14 +127,13 @@ def _stiffness(arm: FoldedArm, q: np.ndarray) -> np.ndarray:
     """d/dq of G_i(q) + k_c sin q (gravity, spring J^T K (H - x_a), Coulomb-like friction)."""
     p = arm.side
     m1, m2, l1, l2, g = p.arm.m1, p.arm.m2, p.arm.l1, p.arm.l2, p.arm.gravity
-    s1, c1 = math.sin(q[0]), math.cos(q[0])
-    s12, c12 = math.sin(q[0] + q[1]), math.cos(q[0] + q[1])
+    s1, s12 = math.sin(q[0]), math.sin(q[0] + q[1])
     kg = np.array([[-(m1 + m2) * g * l1 * s1 - m2 * g * l2 * s12, -m2 * g * l2 * s12],
                    [-m2 * g * l2 * s12, -m2 * g * l2 * s12]])
     j = arm.jacobian(q)
     d = p.impedance.stiffness * (arm.forward_kinematics(q) - np.asarray(p.anchor))
-    dj1 = np.array([[-l1 * c1 - l2 * c12, -l2 * c12], [-l1 * s1 - l2 * s12, -l2 * s12]])
-    dj2 = np.array([[-l2 * c12, -l2 * c12], [-l2 * s12, -l2 * s12]])
+    # dJ/dq_i is Jdot along the unit velocity e_i.
+    dj1, dj2 = (arm.jacobian_dot(q, e) for e in np.eye(2))
     ks = p.impedance.stiffness * (j.T @ j) + np.column_stack([dj1.T @ d, dj2.T @ d])
     kc = np.diag(np.asarray(p.coulomb) * np.cos(q))
     return np.asarray(kg + ks + kc, dtype=float)
