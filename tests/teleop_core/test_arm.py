@@ -182,3 +182,17 @@ def test_bad_inputs_are_refused() -> None:
         arm.gravity([np.nan, 0.0])
     with pytest.raises(ValueError, match='m1'):
         TwoLinkArm(m1=-1.0, m2=1.0, l1=0.6, l2=0.4)
+
+
+def test_advance_equals_repeated_steps(config: TeleopConfig) -> None:
+    """The compiled multi-step advance is exactly the single steps in sequence."""
+    arm = FoldedArm(config.master)
+    h = 2.5e-4
+    a = np.array([0.9, 0.5, 0.3, -0.2])
+    b = a.copy()
+    arm.advance(a, [3.0, -1.0], 17, 40, h)
+    for k in range(17, 57):
+        arm.step(b, [3.0, -1.0], k * h, h)
+    np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match='n must be'):
+        arm.advance(a, [0.0, 0.0], 0, -1, h)

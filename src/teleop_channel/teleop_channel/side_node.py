@@ -249,9 +249,8 @@ class SideNode(Node):
             # Predict the arm to when this command will act (measurement age plus the expected
             # command transit), integrating the arm model under the torque it holds meanwhile.
             # A measurement older than that (a backlog after a stall) is used as it is.
-            h = st.h_ns * 1e-9
-            for k in range(k_target, k_act):
-                st.arm.step(x, self._last_tau, k * h, h)
+            if k_act > k_target:
+                st.arm.advance(x, self._last_tau, k_target, k_act - k_target, st.h_ns * 1e-9)
             k_target = max(k_target, k_act)
             self._max_chunk = max(self._max_chunk, k_act - self._due(stamp))
         n = max(1, k_target - st.k)

@@ -25,7 +25,7 @@ from teleop_core.config import SideConfig
 from teleop_core.errors import SampleError
 from teleop_core.validate import vec2
 
-__all__ = ['FoldedArm', 'TwoLinkArm', 'rk4_step']
+__all__ = ['FoldedArm', 'TwoLinkArm', 'rk4_advance', 'rk4_step']
 
 # Layout of the side parameter vector.
 P_M1, P_M2, P_L1, P_L2, P_G = 0, 1, 2, 3, 4
@@ -213,6 +213,14 @@ def rk4_step(p: np.ndarray, x: np.ndarray, tau: np.ndarray, t: float, h: float,
     x[2:4] = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
 
 
+@njit
+def rk4_advance(p: np.ndarray, x: np.ndarray, tau: np.ndarray, k0: int, n: int, h: float,
+                op_times: np.ndarray, op_forces: np.ndarray) -> None:
+    """``n`` RK4 steps of ``x`` in place from step index ``k0`` (t = k h), torque held."""
+    for k in range(k0, k0 + n):
+        rk4_step(p, x, tau, k * h, h, op_times, op_forces)
+
+
 class TwoLinkArm:
     """The bare 2R arm of the paper (no impedance, friction or disturbance).
 
@@ -314,8 +322,23 @@ class FoldedArm(TwoLinkArm):
 
     def step(self, x: np.ndarray, tau: object, t: float, h: float) -> None:
         """One RK4 step of ``x = [q, qd]`` in place with the torque held."""
-        if x.shape != (4,) or x.dtype != np.float64:
-            raise SampleError(f'arm state must be a float64 array of shape (4,), got '
-                              f'{x.dtype} {x.shape}')
+        _check_state(x)
         rk4_step(self.params, x, vec2(tau, 'tau'), float(t), float(h), self.op_times,
                  self.op_forces)
+
+    def advance(self, x: np.ndarray, tau: object, k0: int, n: int, h: float) -> None:
+        """``n`` RK4 steps of ``x`` in place from step ``k0`` (t = k h), torque held.
+
+        One compiled call, for catch-up and prediction loops.
+        """
+        _check_state(x)
+        if n < 0:
+            raise ValueError(f'n must be >= 0, got {n}')
+        rk4_advance(self.params, x, vec2(tau, 'tau'), int(k0), int(n), float(h), self.op_times,
+                    self.op_forces)
+
+
+def _check_state(x: np.ndarray) -> None:
+    if x.shape != (4,) or x.dtype != np.float64:
+        raise SampleError(f'arm state must be a float64 array of shape (4,), got '
+                          f'{x.dtype} {x.shape}')

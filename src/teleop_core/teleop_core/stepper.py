@@ -184,7 +184,6 @@ class ArmStepper:
         self.k = 0
         self.x = np.array([sc.q0[0], sc.q0[1], sc.qd0[0], sc.qd0[1]], dtype=np.float64)
         self.tau = np.zeros(2)
-        self._no_op = np.zeros(0)
 
     @property
     def t_ns(self) -> int:
@@ -207,8 +206,5 @@ class ArmStepper:
 
     def advance(self, n: int) -> None:
         """Integrate ``n`` RK4 steps with the held torque."""
-        h = self.h_ns * 1e-9
-        p = self.arm.params
-        for _ in range(n):
-            rk4_step(p, self.x, self.tau, self.k * h, h, self._no_op, self._no_op)
-            self.k += 1
+        self.arm.advance(self.x, self.tau, self.k, n, self.h_ns * 1e-9)
+        self.k += n
