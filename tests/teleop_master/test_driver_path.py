@@ -7,9 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rosbags.rosbag2 import Reader
 
-from teleop_channel.cdr import decode_joint_state
+from teleop_core.bag import BagReader, stamp_ns
 from tests.ros_harness import CONFIG, Proc, launcher_argv, processes
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -40,13 +39,11 @@ def test_driver_backend_with_arm_sim_synchronizes(tmp_path: Path, kernels: None)
         assert report['nodes'][side]['arm'] == 'driver'
         assert report['nodes'][side]['remote']['lost'] == 0
     start = report['start_time_ns']
-    series: dict[str, dict[int, float]] = {'/master/joint_states': {}, '/slave/joint_states': {}}
-    with Reader(bag) as reader:
-        conns = [c for c in reader.connections if c.topic in series]
-        for conn, _, raw in reader.messages(connections=conns):
-            stamp, q, _, _ = decode_joint_state(bytes(raw))
-            series[conn.topic][stamp] = q[0]
-    m, s = series['/master/joint_states'], series['/slave/joint_states']
+    series: dict[str, dict[int, float]] = {'master/joint_states': {}, 'slave/joint_states': {}}
+    with BagReader(bag) as reader:
+        for topic, _, msg in reader.messages(list(series)):
+            series[topic][stamp_ns(msg)] = float(msg.position[0])
+    m, s = series['master/joint_states'], series['slave/joint_states']
     common = sorted(k for k in set(m) & set(s) if 4e9 <= k - start <= duration * 1e9)
     assert len(common) > 0.9 * (duration - 4.0) * 1000
     e1 = np.abs(np.array([m[k] - s[k] for k in common]))
