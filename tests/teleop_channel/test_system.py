@@ -30,9 +30,6 @@ from tests.ros_harness import (
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-"""Without teleop_lmi every configuration is uncertified: the system tests then force the run."""
-
-
 def _series(rec_data: list[bytes]) -> dict[int, tuple[float, float]]:
     out = {}
     for data in rec_data:
