@@ -77,11 +77,11 @@ def _name(cmd: str) -> str:
 
 
 def run(duration: float, gains: str | None, arm: str, latency: float, *, domain: int,
-        extra: list[str]) -> dict[str, Any]:
+        extra: list[str], config: Path = CONFIG) -> dict[str, Any]:
     """One launcher run; returns the run report plus the steady-state CPU shares."""
     tmp = Path(tempfile.mkdtemp(prefix='bench-ros-'))
     bag = tmp / 'bag'
-    argv = [sys.executable, '-m', 'teleop_channel.launcher', '--config', str(CONFIG),
+    argv = [sys.executable, '-m', 'teleop_channel.launcher', '--config', str(config),
             '--duration', str(duration), '--bag', str(bag), '--domain-id', str(domain),
             '--arm', arm, '--arm-latency', str(latency), '--compare', *extra]
     if gains:
@@ -228,6 +228,8 @@ def main() -> None:
     """Command line."""
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     p.add_argument('--duration', type=float, default=20.0)
+    p.add_argument('--config', type=Path, default=CONFIG,
+                   help='parameter file of the run (default: config/teleop.yaml)')
     p.add_argument('--gains')
     p.add_argument('--arm', choices=('sim', 'driver'), default='sim')
     p.add_argument('--domain-id', type=int, default=97)
@@ -245,7 +247,8 @@ def main() -> None:
         gain_list = tuple(args.gains.split(',')) if args.gains else ('low', 'baseline', 'high')
         driver_sweep(min(args.duration, 8.0), args.domain_id, extra, gain_list)
         return
-    report = run(args.duration, args.gains, args.arm, 0.0, domain=args.domain_id, extra=extra)
+    report = run(args.duration, args.gains, args.arm, 0.0, domain=args.domain_id, extra=extra,
+                 config=args.config)
     _print(report)
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2))

@@ -96,7 +96,7 @@
 /master:
   ros__parameters:
     arm: sim                        # sim: built-in arm model | driver: external arm over topics
-    loop_rate: 500.0                # Hz; catch-up timer (arm and controller step at timing.dt)
+    loop_rate: 250.0                # Hz; loop thread wake-up (arm and controller step at timing.dt)
     controller_state_rate: 50.0     # Hz
     qos:
       reliability: reliable         # reliable | best_effort (all data topics)
@@ -104,11 +104,15 @@
 /slave:
   ros__parameters:
     arm: sim
-    loop_rate: 500.0
+    loop_rate: 250.0
     controller_state_rate: 50.0
 /channel:
   ros__parameters:
     delivery_lead: 0.0003           # s; published this much before stamp + T (one DDS hop)
+    input_poll_period: 0.001        # s; longest time between two takes of the input samples
+/recorder:
+  ros__parameters:
+    take_rate: 100.0                # Hz; arrived messages taken and written in batches
 /operator:
   ros__parameters:
     publish_rate: 100.0             # Hz; master/operator_force

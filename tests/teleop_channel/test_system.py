@@ -18,6 +18,7 @@ from std_msgs.msg import Float64MultiArray
 
 from teleop_channel.cdr import decode_joint_state
 from teleop_core.config import load_config
+from teleop_core.report import scan_bag
 from tests.ros_harness import (
     CONFIG,
     Proc,
@@ -105,6 +106,13 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
                   '/master/operator_force']:
         assert counts.get(topic, 0) > 0, (topic, counts)
     assert counts['/slave/remote_state'] >= len(recs['/slave/remote_state'].times) - 5
+    # Every sample from t = 0 on, on both sides and both delayed lines: nothing lost at start-up
+    # (a reader matched late gets the first samples late or never).
+    scan = scan_bag(bag)
+    for side, js in scan.joint_states.items():
+        assert js['missing_at_start'] == 0, (side, js)
+        assert js['lost'] == 0, (side, js)
+    assert scan.remote_lost == {'master': 0, 'slave': 0}, scan.remote_lost
     # Synchronization: |e1| below 0.05 rad after 4 s, from what the sides published.
     m = _series(data['/master/joint_states'])
     s = _series(data['/slave/joint_states'])

@@ -74,6 +74,20 @@ def test_metrics_from_the_bag_equal_the_simulator(run: SimResult, bag: Path) -> 
     assert 0.0 < share < 0.05
 
 
+def test_samples_missing_before_the_first_recorded_one_are_counted(run: SimResult,
+                                                                    bag: Path) -> None:
+    """A stream that starts after the scenario start is reported, one sample per period."""
+    end = round(run.config.duration * 1e9)
+    period = round(1e9 / run.config.publish_rate)
+    on_time = scan_bag(bag, window=(0, end))
+    assert {js['missing_at_start'] for js in on_time.joint_states.values()} == {0}
+    # The same bag seen from a start five periods (and a fraction) earlier.
+    early = scan_bag(bag, window=(-5 * period - period // 2, end))
+    assert {js['missing_at_start'] for js in early.joint_states.values()} == {5}
+    late = scan_bag(bag, window=(3 * period, end))  # recorded before the start: nothing missing
+    assert {js['missing_at_start'] for js in late.joint_states.values()} == {0}
+
+
 def _truncate(src: Path, dst: Path, fraction: float) -> Path:
     shutil.copytree(src, dst)
     mcap = next(dst.glob('*.mcap'))

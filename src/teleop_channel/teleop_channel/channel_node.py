@@ -10,7 +10,10 @@ changes.
 
 Delivery runs in a dedicated thread sleeping to the due time of the head sample, not in an
 executor timer, so its accuracy is the thread wake-up latency (tens of microseconds), not the
-timer period. The delays change at run time only through a parameter update
+timer period. The same thread takes the input samples (:mod:`teleop_channel.inbox`) each time it
+wakes, and at least every ``input_poll_period``, so the inputs cost no executor wake-up of their
+own; a sample is taken well before it is due as long as the delays exceed that period plus the
+sender's publication latency. The delays change at run time only through a parameter update
 (``ros2 param set /channel channel.forward_delay 0.2``), which is validated and logged.
 """
 
@@ -21,10 +24,12 @@ from collections import deque
 from collections.abc import Sequence
 
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
+from teleop_channel.inbox import Inbox
 from teleop_channel.node_params import channel_params
 from teleop_channel.ros_params import declare_node_params, declare_scenario, validate_updates
 from teleop_channel.runner import run_node
@@ -44,6 +49,8 @@ __all__ = ['DELAY_PARAMS', 'ChannelNode', 'RawDelayQueue', 'main']
 
 DELAY_PARAMS = ('channel.forward_delay', 'channel.backward_delay')
 
+RCLError = _rclpy.RCLError
+
 
 class RawDelayQueue:
     """FIFO of serialized samples (stamp, bytes) released at stamp + delay, with statistics.
@@ -60,6 +67,15 @@ class RawDelayQueue:
         self.delivered = 0
         self.max_queue = 0
         self._err = prefaulted(capacity)
+        self._latency = prefaulted(capacity)
+
+    def push(self, stamp: int, data: bytes, arrival: int) -> None:
+        """Queue one sample stamped ``stamp`` that reached the channel at ``arrival``."""
+        if self.received < self._latency.size:
+            self._latency[self.received] = arrival - stamp
+        self.received += 1
+        self.queue.append((stamp, data))
+        self.max_queue = max(self.max_queue, len(self.queue))
 
     def due(self) -> int | None:
         """ROS time at which the head sample is due, or None when empty."""
@@ -76,10 +92,14 @@ class RawDelayQueue:
     def to_dict(self) -> dict[str, object]:
         """Return the counts and the delivery error (publish time - due time) in ms."""
         err = self._err[:min(self.delivered, self._err.size)] * 1e-6
+        latency = self._latency[:min(self.received, self._latency.size)] * 1e-6
         return {'received': self.received, 'delivered': self.delivered,
+                'input_latency_ms': summary(latency),
                 'note': 'delivery_error_ms is the publish time minus stamp + delay, including the '
                 'delivery lead (negative: published early by the lead)',
                 'pending': len(self.queue), 'max_queue': self.max_queue,
+                'input_note': 'input_latency_ms is the time from the stamp to the DDS reception '
+                'at the channel (the sender publication latency plus one hop)',
                 'delay_ms': self.delay_ns * 1e-6, 'delivery_error_ms': summary(err)}
 
 
@@ -103,13 +123,15 @@ class ChannelNode(Node):
         self._pub_fwd = self.create_publisher(JointState, str(p['topics.to_slave']), qos)
         self._pub_bwd = self.create_publisher(JointState, str(p['topics.to_master']), qos)
         self._lines = ((self.forward, self._pub_fwd), (self.backward, self._pub_bwd))
-        # raw=True: the callback gets the serialized bytes (rclpy types it as the message).
-        self.create_subscription(JointState, str(p['topics.master_state']),
-                                 lambda data: self._push(self.forward, data),  # type: ignore[arg-type]
-                                 qos, raw=True)
-        self.create_subscription(JointState, str(p['topics.slave_state']),
-                                 lambda data: self._push(self.backward, data),  # type: ignore[arg-type]
-                                 qos, raw=True)
+        poll = p['input_poll_period']
+        assert isinstance(poll, float)
+        self._poll_s = poll
+        self._inbox = Inbox(self, self._now)
+        self._taps = ((self._inbox.subscribe(JointState, str(p['topics.master_state']), qos),
+                       self.forward),
+                      (self._inbox.subscribe(JointState, str(p['topics.slave_state']), qos),
+                       self.backward))
+        self._refused = 0
         self._specs = {n: SCHEMA[n] for n in DELAY_PARAMS}
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -122,34 +144,45 @@ class ChannelNode(Node):
             f"{config.backward_delay * 1e3:g} ms ({p['topics.slave_state']} -> "
             f"{p['topics.to_master']}), delivery lead {lead * 1e3:g} ms")
 
-    def _push(self, line: RawDelayQueue, data: bytes) -> None:
-        stamp = header_stamp_ns(data)
-        with self._cond:
-            line.queue.append((stamp, data))
-            line.received += 1
-            line.max_queue = max(line.max_queue, len(line.queue))
-            if len(line.queue) == 1:
-                self._cond.notify()
+    def _take(self) -> None:
+        """Queue every input sample that has arrived (called with the lock held)."""
+        for tap, line in self._taps:
+            while (got := tap.take()) is not None:
+                data, arrival = got
+                try:
+                    stamp = header_stamp_ns(data)
+                except ValueError as exc:
+                    self._refused += 1
+                    log(self).error(f'{tap.topic}: sample refused: {exc}',
+                                    throttle_duration_sec=1.0)
+                    continue
+                line.push(stamp, data, arrival)
 
     def _deliver(self) -> None:
         while True:
             with self._cond:
                 if not self._running:
                     return
+                self._take()
                 dues = [(d, i) for i, (line, _) in enumerate(self._lines)
                         if (d := line.due()) is not None]
-                if not dues:
-                    self._cond.wait(0.05)
-                    continue
-                due, idx = min(dues)
-                wait = (due - self._lead_ns - self._now()) * 1e-9
+                wait = self._poll_s
+                if dues:
+                    due, idx = min(dues)
+                    wait = min(wait, (due - self._lead_ns - self._now()) * 1e-9)
                 if wait > 0:
-                    self._cond.wait(min(wait, 0.05))
+                    self._cond.wait(wait)
                     continue
                 line, pub = self._lines[idx]
                 _, data = line.queue.popleft()
             line.record(self._now() - due)
-            pub.publish(data)
+            try:
+                pub.publish(data)
+            except RCLError:
+                # Publishing as SIGINT/SIGTERM invalidated the context ends delivery.
+                if self.context.ok():
+                    raise
+                return
 
     def _validate(self, parameters: Sequence[Parameter]) -> SetParametersResult:
         return validate_updates(parameters, self._specs)
@@ -170,7 +203,7 @@ class ChannelNode(Node):
 
     def stats(self) -> dict[str, object]:
         """Per-line counts and delivery errors, CPU share."""
-        return {'node': 'channel', 'forward': self.forward.to_dict(),
+        return {'node': 'channel', 'refused': self._refused, 'forward': self.forward.to_dict(),
                 'backward': self.backward.to_dict(), 'cpu': self._cpu.to_dict()}
 
     def close(self) -> None:
@@ -179,6 +212,7 @@ class ChannelNode(Node):
             self._running = False
             self._cond.notify()
         self._thread.join(timeout=2.0)
+        self._inbox.destroy()
         write_stats(str(self.get_parameter('stats_file').value), self.stats())
         f, b = self.forward, self.backward
         print(f'[channel] forward {f.received} in / {f.delivered} out, backward {b.received} in '

@@ -41,6 +41,7 @@ from typing import Any
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.utilities import try_shutdown
@@ -64,6 +65,7 @@ from teleop_core.runlog import (
     CUSTOM_GAINS,
     CUSTOM_SOURCE,
     CUSTOM_WARNING,
+    RUN_TOPICS,
 )
 from teleop_core.sim import simulate
 from teleop_core.stepper import ArmStepper, SideStepper
@@ -157,6 +159,9 @@ def _package_paths() -> list[str]:
     return paths
 
 
+RECORDER_INBOX = 'recorder_inbox'
+"""Graph name of the node that holds the recorder's subscriptions (teleop_channel.inbox)."""
+
 TIMED_NODES = ('operator', 'master', 'slave', 'master_arm', 'slave_arm', 'recorder')
 """Nodes that get the common start time after discovery (the recorder stores it in the bag)."""
 
@@ -197,16 +202,52 @@ def node_plan(args: argparse.Namespace, config_path: str, run_dir: Path,
         ('master', 'teleop_master.master', ros('master', ('arm', args.arm))),
         ('operator', 'teleop_master.operator', ros('operator')),
     ]
-    realtime = {'master', 'slave', 'master_arm', 'slave_arm', 'channel', 'recorder'}
-    rt_env = {RT_PRIORITY_ENV: str(max(0, args.realtime_priority))}
     return [NodeProcess(name, module, argv, run_dir / f'{name}.log',
-                        extra=rt_env if name in realtime else {})
+                        extra=_priority_env(name, args.realtime_priority))
             for name, module, argv in entries]
+
+
+REALTIME_NODES = frozenset({'master', 'slave', 'master_arm', 'slave_arm', 'channel', 'recorder'})
+"""Processes run under SCHED_RR with ``--realtime-priority``; all at the same level, because a
+priority difference between DDS participants delayed their endpoint matching by 0.5-2 s here
+(measured: the recorder at one level below missed up to 1.2 s of the start of a topic)."""
+
+
+def _priority_env(name: str, prio: int) -> dict[str, str]:
+    """Scheduling of a node process: see ``--realtime-priority`` and :data:`REALTIME_NODES`."""
+    if prio <= 0 or name not in REALTIME_NODES:
+        return {}
+    return {RT_PRIORITY_ENV: str(min(99, prio))}
 
 
 def _stop_order(nodes: list[NodeProcess]) -> list[NodeProcess]:
     order = ['operator', 'master', 'slave', 'master_arm', 'slave_arm', 'channel', 'recorder']
     return sorted(nodes, key=lambda n: order.index(n.name))
+
+
+def _wait_for_graph(probe: Node, deadline: float, nodes: list[NodeProcess]) -> None:
+    """Wait until every recorded topic has a publisher and the recorder among its subscribers.
+
+    The bag must hold each topic from t = 0: a reader matched after the first samples gets them
+    late (retransmitted from the writer's history) or not at all.
+    """
+    while True:
+        missing = []
+        for topic in RUN_TOPICS:
+            full = f'/{topic}'
+            subs = {i.node_name for i in probe.get_subscriptions_info_by_topic(full)}
+            if not probe.count_publishers(full) or RECORDER_INBOX not in subs:
+                missing.append(full)
+        if not missing:
+            return
+        dead = [n for n in nodes if n.poll() is not None]
+        if dead:
+            raise LaunchError(f"node '{dead[0].name}' died during start-up (exit code "
+                              f'{dead[0].returncode}); see {dead[0].log}')
+        if time.monotonic() > deadline:
+            raise LaunchError(f"topic(s) {', '.join(missing)} not connected (a publisher and "
+                              'the recorder) before the start-up timeout')
+        time.sleep(0.05)
 
 
 def _discover_and_start(names: Sequence[str], domain_id: int, timeout: float,
@@ -235,6 +276,7 @@ def _discover_and_start(names: Sequence[str], domain_id: int, timeout: float,
                 raise LaunchError(f"node(s) {', '.join(sorted(missing))} not discovered after "
                                   f'{timeout:g} s')
             time.sleep(0.1)
+        _wait_for_graph(probe, deadline, nodes)
         # A node answers its parameter services once its constructor is done and it spins.
         clients = {n: AsyncParameterClient(probe, n) for n in names}
         for name, client in clients.items():

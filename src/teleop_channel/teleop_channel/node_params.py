@@ -82,10 +82,12 @@ def side_params(side: Side) -> list[NodeParam]:
                             "process) or 'driver' (an external arm over the ros2_control topic "
                             'interface)', choices=ARM_MODES), 'sim'),
         _start(),
-        NodeParam(ParamSpec('loop_rate', _D, 'rate of the catch-up timer that advances the '
-                            'stepper by the steps the clock says are due (the arm and controller '
-                            'still step at timing.dt; every arriving input also catches up)',
-                            'Hz', low=1.0, high=100000.0), 500.0),
+        NodeParam(ParamSpec('loop_rate', _D, 'sim mode: wake-up rate of the loop thread that '
+                            'takes the arrived inputs and advances the stepper to the clock (the '
+                            'arm and controller still step at timing.dt and each input is applied '
+                            'at its arrival step); samples are published up to one period late, '
+                            'so keep the period well below the delays', 'Hz', low=1.0,
+                            high=100000.0), 250.0),
         NodeParam(ParamSpec('controller_state_rate', _D, 'rate of controller_state; rounded to '
                             'a whole number of joint_states periods', 'Hz', low=0.0,
                             low_open=True, high=100000.0), 50.0),
@@ -145,6 +147,10 @@ def channel_params() -> list[NodeParam]:
                             'the receiver (measured median about 0.3 ms here), so that the '
                             'delay measured at the receiver is centred on T', 's', low=0.0,
                             high=0.01), 0.0003),
+        NodeParam(ParamSpec('input_poll_period', _D, 'longest time between two takes of the '
+                            'input samples by the delivery thread (it also takes them at every '
+                            'delivery); keep it well below the delays', 's', low=1e-5,
+                            high=0.1), 0.001),
         _topic('master_state', 'master joint_states (input of the forward line)',
                'master/joint_states'),
         _topic('slave_state', 'slave joint_states (input of the backward line)',
@@ -183,6 +189,9 @@ def recorder_params() -> list[NodeParam]:
                             "('pkg/msg/Type')"), list(RUN_TOPICS.values())),
         NodeParam(ParamSpec('custom_data', Kind.STRING_ARRAY, "entries 'key=value' stored in "
                             "the bag metadata's custom_data"), ['']),
+        NodeParam(ParamSpec('take_rate', _D, 'rate at which the arrived messages are taken and '
+                            'written; qos.depth must hold what a topic receives in between',
+                            'Hz', low=1.0, high=10000.0), 100.0),
         _start(),
         *_qos(),
         _stats(),

@@ -1,18 +1,21 @@
 """The bag recorder: the run's topics into a rosbag2 bag (MCAP, metadata version 9).
 
-Messages are stored as the serialized bytes received (rclpy raw subscriptions), with the
-receive time as the bag timestamp: no decode/encode trip, so several kHz fit in a fraction of a
-core. Every connection carries the QoS profile the topics are published with. The bag is closed
-(chunk index and ``metadata.yaml`` written) when the node shuts down, which SIGINT and SIGTERM
-both trigger, so nothing already received is lost.
+Messages are stored as the serialized bytes received (rclpy raw subscriptions), with the time
+DDS received them as the bag timestamp: no decode/encode trip. They are taken in batches at
+``take_rate`` (:mod:`teleop_channel.inbox`) rather than one executor callback each, so several
+kHz fit in a fraction of a core; the reader history (``qos.depth``) holds them in between. Every
+connection carries the QoS profile the topics are published with. When the node shuts down
+(SIGINT and SIGTERM both trigger it) what has arrived is taken a last time, then the bag is
+closed (chunk index and ``metadata.yaml`` written), so nothing already received is lost.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Connection, Qos
@@ -20,6 +23,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from teleop_channel.errors import NodeConfigError
+from teleop_channel.inbox import Inbox, Tap
 from teleop_channel.node_params import recorder_params
 from teleop_channel.ros_params import StartTime, declare_node_params
 from teleop_channel.runner import run_node
@@ -28,6 +32,9 @@ from teleop_core.bag import bag_qos
 from teleop_core.runlog import CUSTOM_START_NS
 
 __all__ = ['RecorderNode', 'main']
+
+RCLError = _rclpy.RCLError
+
 
 def _bag_qos(profile: QoSProfile) -> Qos:
     """The subscription profile, described the way rosbags stores it."""
@@ -78,29 +85,38 @@ class RecorderNode(Node):
         # Recorded in the metadata at close, so that reports know the scenario window.
         self._start = StartTime(self, start)
         self.counts: dict[str, int] = {}
+        self._inbox = Inbox(self, time.time_ns)
+        self._taps: list[tuple[Tap, Connection]] = []
         for topic, typ in zip(topics, types, strict=True):
-            full = self.resolve_topic_name(str(topic))
-            conn = self.writer.add_connection(full, str(typ), typestore=store,
+            tap = self._inbox.subscribe(_msg_class(str(typ)), str(topic), qos)
+            conn = self.writer.add_connection(tap.topic, str(typ), typestore=store,
                                               offered_qos_profiles=[_bag_qos(qos)])
-            self.counts[full] = 0
-            self.create_subscription(_msg_class(str(typ)), str(topic),
-                                     self._writer_for(conn, full), qos, raw=True)
+            self.counts[tap.topic] = 0
+            self._taps.append((tap, conn))
+        rate = p['take_rate']
+        assert isinstance(rate, float)
+        self.create_timer(1.0 / rate, self._take)
         log(self).info(f'recording {len(topics)} topics to {bag}')
 
-    def _writer_for(self, conn: Connection, topic: str) -> Callable[[bytes], None]:
+    def _take(self) -> None:
+        """Write every message that has arrived."""
         write = self.writer.write
-        counts = self.counts
-
-        def on_message(data: bytes) -> None:
-            if self._open:
-                write(conn, time.time_ns(), data)
-                counts[topic] += 1
-        return on_message
+        for tap, conn in self._taps:
+            n = 0
+            while (got := tap.take()) is not None:
+                write(conn, got[1], got[0])
+                n += 1
+            self.counts[tap.topic] += n
 
     def close(self) -> None:
         """Close the bag (index and metadata written)."""
         if self._open:
             self._open = False
+            try:
+                self._take()
+            except RCLError as exc:
+                log(self).warning(f'last take before closing the bag failed: {exc}')
+            self._inbox.destroy()
             if self._start.is_set:
                 self.writer.set_custom_data(CUSTOM_START_NS, str(self._start.ns))
             self.writer.close()

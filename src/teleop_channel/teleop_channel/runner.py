@@ -97,4 +97,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
                 close()
             node.destroy_node()  # type: ignore[no-untyped-call]
         try_shutdown()
+    failure = getattr(node, 'failure', None)
+    if failure is not None:
+        print(f'node failed: {failure}', file=sys.stderr)
+        return 1
     return 0

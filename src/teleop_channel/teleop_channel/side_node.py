@@ -1,11 +1,13 @@
 """The side node: one implementation for the master and the slave.
 
 The arm and its controller step together in this process at ``timing.dt`` (PAPER_NOTES: the
-loop between an arm and its controller must never wait on DDS). A timer at ``loop_rate`` asks
-the ROS clock how many steps are due since the scenario start and advances the stepper by
-exactly that many, so jitter is caught up without drift; every callback that changes an input
-(remote sample, operator force) first catches up to its arrival time, so each input is held from
-the step at which it arrived.
+loop between an arm and its controller must never wait on DDS). In ``sim`` mode a loop thread
+wakes on a ``loop_rate`` grid, the way a ros2_control update loop does: it takes every input that
+has arrived since its last pass (:mod:`teleop_channel.inbox`: remote samples and the operator
+force, each with the time DDS received it), advances the stepper to each input's arrival step and
+applies it there, then advances to the step the ROS clock says is due. Jitter is caught up
+without drift and each input is held from the step at which it arrived, however late the loop
+took it; the executor thread only serves parameters.
 
 Backends (parameter ``arm``):
 
@@ -21,16 +23,22 @@ Both publish ``<side>/controller_state`` (std_msgs/Float64MultiArray, layout
 
 from __future__ import annotations
 
+import threading
+import time
 from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from rclpy.utilities import try_shutdown
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from teleop_channel.cdr import JointStateCodec, decode_joint_state
+from teleop_channel.inbox import Inbox
 from teleop_channel.node_params import side_params
 from teleop_channel.ros_params import StartTime, declare_node_params, declare_scenario
 from teleop_channel.runner import run_node
@@ -51,6 +59,11 @@ from teleop_core.runlog import CONTROLLER_STATE_FIELDS
 from teleop_core.stepper import SideStepper
 
 __all__ = ['SideNode', 'main', 'stamp_ns', 'to_time']
+
+RCLError = _rclpy.RCLError
+
+_DRIVER_DRAIN_PERIOD = 0.05
+"""Driver mode: period of the timer that takes the inputs while no measurement arrives, s."""
 
 _MAX_PREDICTION_STEPS = 40
 """Longest prediction of a measurement in driver mode (40 steps = 10 ms at the default dt)."""
@@ -79,6 +92,7 @@ class LinkStats:
         self.lost = 0
         self.reordered = 0
         self.duplicates = 0
+        self.refused = 0
         self._last = -1
 
     def arrive(self, stamp: int, now: int) -> None:
@@ -103,7 +117,8 @@ class LinkStats:
         worst = np.argsort(-np.abs(err))[:5]
         return {'worst': [[int(self._stamp[i]), float(err[i])] for i in worst],
                 'received': self.count, 'lost': self.lost, 'reordered': self.reordered,
-                'duplicates': self.duplicates, 'expected_delay_ms': self.expected_ns * 1e-6,
+                'duplicates': self.duplicates, 'refused': self.refused,
+                'expected_delay_ms': self.expected_ns * 1e-6,
                 'delay_error_ms': summary(err)}
 
 
@@ -113,6 +128,7 @@ class SideNode(Node):
     def __init__(self, side: Side, **kwargs: object):
         super().__init__(side.value, **kwargs)  # type: ignore[arg-type]
         self.side = side
+        self.failure: BaseException | None = None
         self.config = declare_scenario(self)
         p = declare_node_params(self, side_params(side))
         self._now = ros_clock_ns(self)
@@ -147,16 +163,21 @@ class SideNode(Node):
         self._pubs = RateStats()
         self._max_chunk = 0
         self._max_lag_ns = 0
-        self.create_subscription(JointState, topic['remote_state'], self._on_remote, qos,
-                                 raw=True)
+        self._late_inputs = 0
+        self._max_late_ns = 0
+        self._inbox = Inbox(self, self._now)
+        self._remote = self._inbox.subscribe(JointState, topic['remote_state'], qos)
+        self._operator = (self._inbox.subscribe(WrenchStamped, topic['operator_force'], qos)
+                          if side is Side.MASTER else None)
+        self._running = True
+        self._thread: threading.Thread | None = None
+        loop = p['loop_rate']
+        assert isinstance(loop, float)
         if self._mode == 'sim':
             self._state_pub = self.create_publisher(JointState, topic['joint_states'], qos)
-            if side is Side.MASTER:
-                self.create_subscription(WrenchStamped, topic['operator_force'],
-                                         self._on_operator, qos)
-            loop = p['loop_rate']
-            assert isinstance(loop, float)
-            self._timer = self.create_timer(1.0 / loop, self._on_tick)
+            self._loop_ns = round(1e9 / loop)
+            self._thread = threading.Thread(target=self._run_loop, name=f'{side.value}-loop',
+                                            daemon=True)
         else:
             self._cmd = Float64MultiArray()
             lead = p['driver_prediction_lead']
@@ -164,17 +185,64 @@ class SideNode(Node):
             self._lead_ns = round(lead * 1e9)
             self._last_tau = np.zeros(2)
             self._bad = 0
-            if side is Side.MASTER:
-                self.create_subscription(WrenchStamped, topic['operator_force'],
-                                         self._on_operator, qos)
             self._cmd_pub = self.create_publisher(Float64MultiArray, topic['command'], qos)
             self.create_subscription(JointState, topic['joint_states'], self._on_measured, qos,
                                      raw=True)
+            # Without measurements nothing else takes the inputs; keep the held samples fresh
+            # and the reader history from overflowing while the driver is silent.
+            self.create_timer(_DRIVER_DRAIN_PERIOD, lambda: self._take_inputs(self._now()))
         log(self).info(
             f'{side.value} side, arm={self._mode}, step {self.config.dt * 1e3:g} ms, '
-            f'publish {self.config.publish_rate:g} Hz, gains {self.config.gains}, ' + (
+            f'publish {self.config.publish_rate:g} Hz, loop {loop:g} Hz, gains '
+            f'{self.config.gains}, ' + (
                 f'start in {(self._start.ns - now) * 1e-9:.2f} s' if self._start.is_set
                 else 'waiting for start_time_ns'))
+        if self._thread is not None:
+            self._thread.start()
+
+    # ---- inputs ------------------------------------------------------------------------------
+    def _take_inputs(self, now: int) -> int:
+        """Apply every input that has arrived, each at the step of its arrival (sim mode).
+
+        Returns the latest arrival time (at least ``now``), to which the caller catches up.
+        """
+        events: list[tuple[int, bool, bytes]] = [(t, True, d) for d, t in self._remote.drain()]
+        if self._operator is not None:
+            events += [(t, False, d) for d, t in self._operator.drain()]
+        if len(events) > 1:
+            events.sort(key=lambda e: e[0])
+        sim = self._mode == 'sim'
+        for t, remote, data in events:
+            if sim:
+                self._catch_up(t)
+                late = self.stepper.t_ns - (t - self._start.ns)
+                if late > self._h_ns:
+                    # Taken after the stepper passed its arrival: held from the next step.
+                    self._late_inputs += 1
+                    self._max_late_ns = max(self._max_late_ns, late)
+            if remote:
+                self._apply_remote(data, t)
+            else:
+                self._apply_operator(data)
+            now = max(now, t)
+        return now
+
+    def _apply_remote(self, data: bytes, arrival: int) -> None:
+        try:
+            stamp, q, qd, _ = decode_joint_state(data)
+            self.stepper.receive(stamp - self._start.ns, q, qd)
+        except (ValueError, SampleError) as exc:
+            self._link.refused += 1
+            log(self).error(f'remote_state sample refused: {exc}', throttle_duration_sec=1.0)
+            return
+        self._link.arrive(stamp, arrival)
+
+    def _apply_operator(self, data: bytes) -> None:
+        try:
+            msg = deserialize_message(data, WrenchStamped)
+            self.stepper.set_external_force(msg.wrench.force.x, msg.wrench.force.y)
+        except SampleError as exc:
+            log(self).error(f'operator_force refused: {exc}', throttle_duration_sec=1.0)
 
     # ---- sim backend -------------------------------------------------------------------------
     def _due(self, now: int) -> int:
@@ -215,31 +283,58 @@ class SideNode(Node):
                              o[O_E + 1], theta, d, o[O_SIG2], o[O_TAU], o[O_TAU + 1], o[O_SAT]]
             self._cs_pub.publish(self._cs)
 
-    def _on_tick(self) -> None:
+    def _cycle(self) -> None:
+        """One pass of the loop: take the inputs, then advance to the clock."""
         now = self._now()
         self._ticks.mark(now)
-        self._catch_up(now)
+        self._catch_up(self._take_inputs(now))
 
-    def _on_operator(self, msg: WrenchStamped) -> None:
-        if self._mode == 'sim':
-            self._catch_up(self._now())
-        self.stepper.set_external_force(msg.wrench.force.x, msg.wrench.force.y)
+    def _run_loop(self) -> None:
+        """The sim-mode loop thread: wake on the ``loop_rate`` grid from the start, cycle.
 
-    # ---- both backends -----------------------------------------------------------------------
-    def _on_remote(self, data: bytes) -> None:
-        now = self._now()
-        stamp, q, qd, _ = decode_joint_state(data)
-        self._link.arrive(stamp, now)
-        if self._mode == 'sim':
-            self._catch_up(now)
-        self.stepper.receive(stamp - self._start.ns, q, qd)
+        An exception ends the thread (its traceback printed by ``threading.excepthook``) and the
+        node with it: the context is shut down and :attr:`failure` makes the exit code 1.
+        """
+        finished = False
+        try:
+            self._loop()
+            finished = True
+        finally:
+            if not finished:
+                self.failure = RuntimeError(f'the {self.side.value} loop thread stopped on an '
+                                            'error (traceback above)')
+                try_shutdown(context=self.context)
+
+    def _loop(self) -> None:
+        period = self._loop_ns
+        try:
+            while self._running and self.context.ok():
+                if not self._start.is_set:
+                    self._take_inputs(self._now())
+                    time.sleep(0.01)
+                    continue
+                self._cycle()
+                now = self._now()
+                wake = self._start.ns + ((now - self._start.ns) // period + 1) * period
+                # Capped so that a jump of a simulated clock cannot put the loop to sleep.
+                time.sleep(min(wake - now, period) * 1e-9)
+        except RCLError:
+            # Publishing as SIGINT/SIGTERM invalidated the context ends the loop normally.
+            if self.context.ok():
+                raise
 
     # ---- driver backend ----------------------------------------------------------------------
     def _on_measured(self, data: bytes) -> None:
-        stamp, q, qd, _ = decode_joint_state(data)
+        now = self._now()
+        self._take_inputs(now)
+        try:
+            stamp, q, qd, _ = decode_joint_state(data)
+        except ValueError as exc:
+            self._bad += 1
+            log(self).error(f'measurement refused: {exc}', throttle_duration_sec=1.0)
+            return
         if stamp < self._start.ns:
             return
-        now = self._now()
         self._ticks.mark(now)
         st = self.stepper
         x = np.array([q[0], q[1], qd[0], qd[1]])
@@ -274,15 +369,21 @@ class SideNode(Node):
             'node': self.side.value, 'arm': self._mode, 'steps': self.stepper.k,
             'step_rate_hz': self.stepper.k / wall if self.stepper.k else 0.0,
             'max_steps_per_tick': self._max_chunk, 'max_lag_ms': self._max_lag_ns * 1e-6,
+            'late_inputs': self._late_inputs, 'max_input_lateness_ms': self._max_late_ns * 1e-6,
             'ticks': self._ticks.to_dict(), 'published': self._pubs.to_dict(),
             'remote': self._link.to_dict(), 'cpu': self._cpu.to_dict(),
+            'taken': {tap.topic: tap.count for tap in self._inbox.taps},
         }
 
     def close(self) -> None:
-        """Write the statistics file and log a one-line summary."""
+        """Stop the loop, write the statistics file and log a one-line summary."""
+        self._running = False
+        if self._thread is not None and self._thread.is_alive():
+            self._thread.join(timeout=2.0)
         stats = self.stats()
         path = self.get_parameter('stats_file').value
         write_stats(str(path), stats)
+        self._inbox.destroy()
         link = self._link.to_dict()
         print(f'[{self.side.value}] steps {self.stepper.k}, remote received {link["received"]}, '
               f'lost {link["lost"]}, reordered {link["reordered"]}', flush=True)

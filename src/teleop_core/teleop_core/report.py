@@ -241,14 +241,17 @@ class _Grid:
         self.last = ns
         self.count += 1
 
-    def summary(self) -> dict[str, int | float | None]:
+    def summary(self, start: int | None) -> dict[str, int | float | None]:
+        """Counts; ``missing_at_start``: samples between ``start`` and the first one recorded."""
         if self.count < 2 or self.first is None or self.last is None:
             return {'count': self.count, 'period_ms': None, 'lost': 0,
-                    'reordered': self.reordered}
+                    'reordered': self.reordered, 'missing_at_start': 0}
         period = self.steps.most_common(1)[0][0]
         expected = (self.last - self.first) // period + 1
+        missing = max(0, (self.first - start) // period) if start is not None else 0
         return {'count': self.count, 'period_ms': period * 1e-6,
-                'lost': int(expected - self.count), 'reordered': self.reordered}
+                'lost': int(expected - self.count), 'reordered': self.reordered,
+                'missing_at_start': int(missing)}
 
 
 def _decimation(info: BagInfo, max_points: int, *topics: str) -> int:
@@ -279,6 +282,7 @@ class _Scanner:
         self.last_remote: dict[str, int] = {}
         self.sat = {s: [0, 0] for s in SIDES}
         self.last_ns = 0
+        self.start = window[0] if window is not None else None
 
     def joint_states(self, side: str, msg: Any) -> None:
         st = stamp_ns(msg)
@@ -346,7 +350,7 @@ class _Scanner:
         return BagReport(
             info=info, metrics=self.acc.result() if self.acc.n >= 2 else None,
             delays={f'to_{s}': _delay_stats(self.delays[s]) for s in SIDES},
-            joint_states={s: self.grids[s].summary() for s in SIDES},
+            joint_states={s: self.grids[s].summary(self.start) for s in SIDES},
             remote_lost=self.lost, remote_reordered=self.reordered,
             saturation_share={s: (n / total if total else None)
                               for s, (n, total) in self.sat.items()},

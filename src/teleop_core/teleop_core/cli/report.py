@@ -108,6 +108,7 @@ def _print_metrics(r: BagReport) -> None:
               f'p99 {_fmt(d.p99_ms, ".3f")} ms, max {_fmt(d.max_ms, ".3f")} ms ({d.count} msgs)')
     for side, js in r.joint_states.items():
         print(f"  {side}/joint_states      {js['count']} msgs, lost {js['lost']}, "
+              f"missing at start {js['missing_at_start']}, "
               f"reordered {js['reordered']}; remote_state lost {r.remote_lost[side]}, "
               f'reordered {r.remote_reordered[side]}')
     for side, share in r.saturation_share.items():
