@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -38,9 +39,11 @@ def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) 
     T changes only by a logged parameter update, and an invalid value is refused with a reason.
     """
     domain = 45
+    stats_file = tmp_path / 'channel.json'
     channel = Proc('channel', node_argv('teleop_channel.channel_node',
                                         'channel.forward_delay:=0.05',
-                                        'channel.backward_delay:=0.02'), tmp_path / 'ch.log')
+                                        'channel.backward_delay:=0.02',
+                                        f'stats_file:={stats_file}'), tmp_path / 'ch.log')
     codec = JointStateCodec(['master_joint1', 'master_joint2'])
     with probe(domain) as pr, processes([channel], domain):
         out = pr.subscribe('/slave/remote_state', JointState)
@@ -60,6 +63,7 @@ def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) 
                 pub_s.publish(codec.encode(stamp, float(i), 0.0, 0.0, 0.0, 0.0, 0.0))
                 time.sleep(0.005)
 
+        pub_m.publish(b'\x00\x01\x00')  # too short for a header: refused, not forwarded
         burst(200)
         pr.wait_for(lambda: len(out.times) >= 200 and len(back.times) >= 200, 10.0,
                     'the delayed samples')
@@ -85,6 +89,12 @@ def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) 
     assert code == 0, channel.output()
     log = channel.output()
     assert 'parameter update: channel.forward_delay changed from 0.05 s to 0.1 s' in log
+    assert '/master/joint_states: sample refused' in log
+    stats = json.loads(stats_file.read_text())
+    assert stats['refused'] == 1
+    assert stats['forward']['received'] == stats['forward']['delivered'] == 300
+    # Input latency: the stamp (taken just before publishing) to the DDS reception.
+    assert 0.0 < stats['forward']['input_latency_ms']['median'] < 5.0
 
 
 def test_two_domains_never_see_each_other(tmp_path: Path) -> None:

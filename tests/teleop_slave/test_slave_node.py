@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from teleop_channel.cdr import JointStateCodec
 from teleop_core.runlog import CONTROLLER_STATE_FIELDS
 from tests.ros_harness import Proc, node_argv, probe, processes
 
@@ -59,3 +61,34 @@ def test_invalid_parameter_is_refused_naming_it(tmp_path: Path, param: str, name
     out = slave.output()
     assert code == 2, out
     assert f"'{name}'" in out
+
+
+def test_malformed_remote_samples_are_refused_and_the_slave_keeps_running(
+        tmp_path: Path, kernels: None) -> None:
+    """Truncated bytes and a non-finite sample are refused with an error; nothing stops."""
+    domain = 54
+    stats = tmp_path / 'slave.json'
+    slave = Proc('slave', node_argv('teleop_slave.slave', 'start_time_ns:=0',
+                                    f'stats_file:={stats}'), tmp_path / 'slave.log')
+    codec = JointStateCodec(['master_joint1', 'master_joint2'])
+    with probe(domain) as pr, processes([slave], domain):
+        js = pr.subscribe('/slave/joint_states', JointState)
+        remote = pr.publisher('/slave/remote_state', JointState)
+        pr.wait_for_publishers(['/slave/joint_states'], 20.0, [slave])
+        pr.wait_for(lambda: pr.node.count_subscribers('/slave/remote_state') > 0, 10.0,
+                    'the slave subscribing')
+        good = 20
+        for _ in range(good):
+            remote.publish(codec.encode(time.time_ns(), 0.1, 0.2, 0.0, 0.0, 0.0, 0.0))
+            time.sleep(0.002)
+        remote.publish(b'\x00\x01\x00\x00\x00\x00')  # truncated CDR
+        remote.publish(codec.encode(time.time_ns(), float('nan'), 0.2, 0.0, 0.0, 0.0, 0.0))
+        n = len(js.times)
+        pr.wait_for(lambda: len(js.times) > n + 500, 10.0, 'joint_states after the bad samples')
+        code = slave.stop(signal.SIGINT)
+    assert code == 0, slave.output()
+    out = slave.output()
+    assert 'remote_state sample refused' in out, out
+    link = json.loads(stats.read_text())['remote']
+    assert link['refused'] == 2, link
+    assert link['received'] == good, link
