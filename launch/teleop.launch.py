@@ -87,7 +87,9 @@ def generate_launch_description() -> LaunchDescription:
                               description='seconds from launch to the scenario start'),
         DeclareLaunchArgument('realtime_priority', default_value='10',
                               description='SCHED_RR priority of the timed nodes (0 = normal)'),
-        DeclareLaunchArgument('transport', default_value='UDPv4',
-                              description='Fast DDS builtin transport (UDPv4 | SHM | DEFAULT)'),
+        DeclareLaunchArgument('transport', default_value='DEFAULT',
+                              description='Fast DDS builtin transport (DEFAULT | UDPv4 | SHM; '
+                              'UDPv4 and SHM take effect only when ROS_AUTOMATIC_DISCOVERY_RANGE '
+                              'is not LOCALHOST)'),
     ]
     return LaunchDescription([*args, OpaqueFunction(function=_nodes)])

@@ -51,8 +51,9 @@ def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) 
         pub_m = pr.publisher('/master/joint_states', JointState)
         pub_s = pr.publisher('/slave/joint_states', JointState)
         pr.wait_for_publishers(['/slave/remote_state'], 20.0, [channel])
-        pr.wait_for(lambda: pr.node.count_subscribers('/master/joint_states') > 0, 10.0,
-                    'the channel subscribing')
+        # Matched by the publishers themselves: samples sent before that would not arrive.
+        pr.wait_for(lambda: pub_m.get_subscription_count() > 0
+                    and pub_s.get_subscription_count() > 0, 10.0, 'the channel subscribing')
         sent: list[int] = []
 
         def burst(n: int) -> None:

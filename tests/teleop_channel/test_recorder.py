@@ -32,8 +32,8 @@ def test_bag_is_closed_cleanly_and_complete(tmp_path: Path, sig: int, domain: in
         js = pr.publisher('/master/joint_states', JointState)
         cs = pr.publisher('/slave/controller_state', Float64MultiArray)
         def subscribed() -> bool:
-            return all(pr.node.count_subscribers(t) > 0
-                       for t in ('/master/joint_states', '/slave/controller_state'))
+            # Matched by the publishers themselves: samples sent before would not arrive.
+            return js.get_subscription_count() > 0 and cs.get_subscription_count() > 0
         pr.wait_for(subscribed, 20.0, 'the recorder subscribing')
         for i in range(n):
             js.publish(codec.encode(1_000_000 * (i + 1), float(i), 0.0, 0.0, 0.0, 0.0, 0.0))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -60,12 +61,17 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
         pr.wait_for(lambda: all(len(r.times) > 500 for r in recs.values())
                     and all(len(r.times) > 20 for r in cs.values()), 20.0,
                     'samples on remote_state and controller_state')
+        # The default transport (rmw_fastrtps on localhost): shared memory plus UDP.
+        assert all('dds.shm' in _dds_threads(k) for k in children_of(launcher.pid))
         code = launcher.wait(duration + 40.0)
     out = launcher.output()
     assert code == 0, out
     # Post-shutdown phase: exit codes are the launcher's, nodes' reports are in the run report.
     report = json.loads((bag / 'teleop_run.json').read_text())
     start = report['start_time_ns']
+    stalls = report['host_stalls']
+    assert stalls['wakeups'] > 0.5 * duration * 1000, stalls  # the monitor ran the whole run
+    assert stalls['count'] == len(stalls['intervals_ns']), stalls
     for side in ('master', 'slave'):
         remote = report['nodes'][side]['remote']
         assert remote['lost'] == 0, remote
@@ -79,6 +85,10 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
         # 2.5-10 ms and 86-97 % within 1 ms when loaded; README, "Measured figures").
         assert err['median'] < 0.5, err
         assert err['within_1'] >= 0.8, err
+        # Every sample more than 1 ms off is listed and classified against the host stalls.
+        assert len(remote['late']) == round((1 - err['within_1']) * err['count']), remote
+        assert remote['late_during_host_stalls'] + remote['late_unexplained'] == len(
+            remote['late'])
         assert report['nodes'][side]['step_rate_hz'] > 0.99 / config.dt, report['nodes'][side]
     # The probe's own measurement of the delay on remote_state (a second receiver).
     for topic, delay in (('/slave/remote_state', config.forward_delay),):
@@ -120,6 +130,36 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
     assert len(common) > 0.9 * (duration - 4.0) * config.publish_rate
     e1 = np.array([m[k][0] - s[k][0] for k in common])
     assert np.max(np.abs(e1)) < 0.05, np.max(np.abs(e1))
+
+
+def _dds_threads(pid: int) -> set[str]:
+    names = set()
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        with contextlib.suppress(OSError):
+            names.add((task / 'comm').read_text().strip().rsplit('.', 1)[0])
+    return names
+
+
+def test_transport_option_takes_effect(tmp_path: Path, kernels: None) -> None:
+    """--transport UDPv4 leaves every node without a shared-memory port (default: with one)."""
+    domain = 55
+    launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration', '3',
+                                              '--domain-id', str(domain), '--transport',
+                                              'UDPv4'), tmp_path / 'launcher.log')
+    with processes([launcher], domain):
+        deadline = time.monotonic() + 40.0
+        while 'running for' not in launcher.output():
+            assert launcher.running(), launcher.output()
+            assert time.monotonic() < deadline, launcher.output()
+            time.sleep(0.1)
+        kids = children_of(launcher.pid)
+        threads = {cmdline(k).split(' -m ')[-1].split()[0]: _dds_threads(k) for k in kids}
+        code = launcher.wait(40.0)
+    assert code == 0, launcher.output()
+    assert len(threads) == 5, threads
+    for node, names in threads.items():
+        assert 'dds.udp' in names, (node, names)
+        assert 'dds.shm' not in names, (node, names)
 
 
 def test_launcher_stops_everything_and_names_a_dead_node(tmp_path: Path, kernels: None) -> None:

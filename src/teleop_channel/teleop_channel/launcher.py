@@ -68,6 +68,7 @@ from teleop_core.runlog import (
     RUN_TOPICS,
 )
 from teleop_core.sim import simulate
+from teleop_core.stalls import StallMonitor, classify_late
 from teleop_core.stepper import ArmStepper, SideStepper
 
 __all__ = ['EXIT_CONFIG', 'EXIT_DIED', 'EXIT_REFUSED', 'EXIT_STOP', 'Gate', 'NodeProcess',
@@ -328,10 +329,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--realtime-priority', type=int, default=10, metavar='PRIO',
                    help='SCHED_RR priority of the side, arm, channel and recorder processes '
                    '(0 = normal scheduling; falls back to normal without the privilege)')
-    p.add_argument('--transport', choices=('UDPv4', 'SHM', 'default'), default='UDPv4',
-                   help='Fast DDS builtin transport of the nodes (UDPv4: no shared-memory lock '
-                   'that a preempted normal-priority reader could hold against a real-time '
-                   'writer)')
+    p.add_argument('--transport', choices=('UDPv4', 'SHM', 'default'), default='default',
+                   help="Fast DDS builtin transport of the nodes; 'default': what rmw_fastrtps "
+                   'picks (shared memory plus UDP on localhost). UDPv4 or SHM also set '
+                   'ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, because under LOCALHOST rmw_fastrtps '
+                   'replaces the builtin transports with its own')
     p.add_argument('--compare', action='store_true',
                    help='also run the offline simulator on the same scenario and compare')
     return p
@@ -367,6 +369,30 @@ def _link_summary(run_dir: Path) -> dict[str, Any]:
             print(f'  {name:10s} cpu {cpu:5.2f}')
     total = sum(st.get('cpu', {}).get('cpu_share', 0.0) for st in out.values())
     print(f'  total      cpu {total:5.2f} cores (CPU time / wall time of each node, summed)')
+    return out
+
+
+def _host_stalls(monitor: StallMonitor, stats: dict[str, Any],
+                 config: TeleopConfig) -> dict[str, Any]:
+    """Match each side's late remote samples against the host stalls; print and return it."""
+    out: dict[str, Any] = monitor.summary()
+    out['intervals_ns'] = [list(iv) for iv in monitor.stalls[:10_000]]
+    print(f"host stalls during the run: {out['count']} over {out['threshold_ms']:g} ms, "
+          f"longest {out['max_ms']:.1f} ms, {out['total_ms']:.1f} ms in all "
+          f"({out['scheduling']})")
+    for side in Side:
+        remote = stats.get(side.value, {}).get('remote')
+        if remote is None:
+            continue
+        delay_ns = round(config.delay_to(side) * 1e9)
+        late = [(stamp + delay_ns, stamp + delay_ns + round(err_ms * 1e6))
+                for stamp, err_ms in remote.get('late', [])]
+        got = classify_late(late, monitor.stalls)
+        remote['late_during_host_stalls'] = got.during_stalls
+        remote['late_unexplained'] = got.unexplained
+        print(f'  {side.value:6s} remote_state more than 1 ms off: {got.late} of '
+              f"{remote['received']}, {got.during_stalls} during host stalls, "
+              f'{got.unexplained} otherwise')
     return out
 
 
@@ -418,8 +444,16 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
     bag.parent.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    if args.transport != 'default':
+    if args.transport == 'default':
+        env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    else:
+        # Measured: with the range at LOCALHOST the nodes still open shared-memory ports
+        # whatever FASTDDS_BUILTIN_TRANSPORTS says.
+        if env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SUBNET') != 'SUBNET':
+            print(f"teleop-launch: --transport {args.transport} needs "
+                  f"ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET (was "
+                  f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); using SUBNET", file=sys.stderr)
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
         env['FASTDDS_BUILTIN_TRANSPORTS'] = args.transport
     env['PYTHONPATH'] = os.pathsep.join([*_package_paths(), env.get('PYTHONPATH', '')])
     nodes = node_plan(args, str(Path(args.config).resolve()), run_dir, bag, custom)
@@ -428,6 +462,9 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
           flush=True)
     code = 0
     died: NodeProcess | None = None
+    # One level above every timed node: only the host can make it wake late.
+    monitor = StallMonitor(priority=args.realtime_priority + 1 if args.realtime_priority > 0
+                           else 0)
     try:
         for node in nodes:
             node.start(env, sys.executable)
@@ -437,6 +474,7 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
                                        nodes, args.lead)
         end_ns = start_ns + round(config.duration * 1e9)
         print(f'running for {config.duration:g} s ...', flush=True)
+        monitor.start()
         while time.time_ns() < end_ns:
             dead = [n for n in nodes if n.poll() is not None]
             if dead:
@@ -450,6 +488,7 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
         print('teleop-launch: interrupted, stopping the nodes', file=sys.stderr)
         code = EXIT_STOP
     finally:
+        monitor.stop()
         for node in _stop_order(nodes):
             if node.proc is not None:
                 node.stop()
@@ -467,12 +506,13 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
         return code
     print('nodes:')
     stats = _link_summary(run_dir)
+    stalls = _host_stalls(monitor, stats, config)
     report: dict[str, Any] = {'config': str(args.config), 'gains': config.gains,
                               'start_time_ns': start_ns,
                               'duration': config.duration, 'domain_id': domain,
                               'gate': {'certified': gate.certified, 'message': gate.message,
                                        'forced': not gate.certified},
-                              'nodes': stats}
+                              'nodes': stats, 'host_stalls': stalls}
     try:
         scanned = scan_bag(bag, window=(start_ns, start_ns + round(config.duration * 1e9)))
     except BagError as exc:

@@ -62,6 +62,9 @@ __all__ = ['SideNode', 'main', 'stamp_ns', 'to_time']
 
 RCLError = _rclpy.RCLError
 
+_MAX_LATE = 100_000
+"""Most late samples listed in the statistics file."""
+
 _DRIVER_DRAIN_PERIOD = 0.05
 """Driver mode: period of the timer that takes the inputs while no measurement arrives, s."""
 
@@ -111,11 +114,17 @@ class LinkStats:
         self._last = max(self._last, stamp)
 
     def to_dict(self) -> dict[str, object]:
-        """Return the counts and the delay error (measured - configured) in ms."""
+        """Return the counts and the delay error (measured - configured) in ms.
+
+        ``late`` lists [stamp ns, error ms] of every sample more than 1 ms off (at most
+        :data:`_MAX_LATE` of them), for the launcher to match against host stalls.
+        """
         n = min(self.count, self._err.size)
         err = self._err[:n] * 1e-6
         worst = np.argsort(-np.abs(err))[:5]
+        late = np.flatnonzero(np.abs(err) > 1.0)[:_MAX_LATE]
         return {'worst': [[int(self._stamp[i]), float(err[i])] for i in worst],
+                'late': [[int(self._stamp[i]), float(err[i])] for i in late],
                 'received': self.count, 'lost': self.lost, 'reordered': self.reordered,
                 'duplicates': self.duplicates, 'refused': self.refused,
                 'expected_delay_ms': self.expected_ns * 1e-6,
