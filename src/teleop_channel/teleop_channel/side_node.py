@@ -211,9 +211,12 @@ class SideNode(Node):
 
     # ---- inputs ------------------------------------------------------------------------------
     def _take_inputs(self, now: int) -> int:
-        """Apply every input that has arrived, each at the step of its arrival (sim mode).
+        """Apply every input that has arrived, oldest first.
 
-        Returns the latest arrival time (at least ``now``), to which the caller catches up.
+        In sim mode the stepper is first advanced to each input's arrival step, so the input is
+        held from there (inputs from before the scenario start are held from step 0); in driver
+        mode the last one is simply held for the next command. Returns the latest arrival time
+        (at least ``now``), to which the sim loop then catches up.
         """
         events: list[tuple[int, bool, bytes]] = [(t, True, d) for d, t in self._remote.drain()]
         if self._operator is not None:
@@ -222,7 +225,7 @@ class SideNode(Node):
             events.sort(key=lambda e: e[0])
         sim = self._mode == 'sim'
         for t, remote, data in events:
-            if sim:
+            if sim and t >= self._start.ns:
                 self._catch_up(t)
                 late = self.stepper.t_ns - (t - self._start.ns)
                 if late > self._h_ns:
