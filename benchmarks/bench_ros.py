@@ -144,6 +144,16 @@ def _print(report: dict[str, Any]) -> None:
             link = '; '.join(parts)
         print(f'{name:10s} {cpu[name]:5.2f} {loop:9.1f} {steps:9.1f} {pub:10.1f}  {link}')
     print(f'total cpu (steady state): {sum(cpu.values()):.2f} cores')
+    hs = report.get('host_stalls')
+    if hs:
+        print(f"host stalls: {hs['count']} over {hs['threshold_ms']:g} ms, longest "
+              f"{hs['max_ms']:.1f} ms ({hs['scheduling']})")
+        for side in ('master', 'slave'):
+            r = nodes.get(side, {}).get('remote', {})
+            if 'late_unexplained' in r:
+                print(f"  {side}: {len(r['late'])} remote_state samples more than 1 ms off, "
+                      f"{r['late_during_host_stalls']} during host stalls, "
+                      f"{r['late_unexplained']} otherwise")
     m, off = report['metrics'], report.get('offline_metrics', {})
     if off:
         print(f"mean |e1|: distributed {m['mean_abs_e1']:.5f} rad, offline "

@@ -208,10 +208,13 @@ def node_plan(args: argparse.Namespace, config_path: str, run_dir: Path,
             for name, module, argv in entries]
 
 
-REALTIME_NODES = frozenset({'master', 'slave', 'master_arm', 'slave_arm', 'channel', 'recorder'})
-"""Processes run under SCHED_RR with ``--realtime-priority``; all at the same level, because a
-priority difference between DDS participants delayed their endpoint matching by 0.5-2 s here
-(measured: the recorder at one level below missed up to 1.2 s of the start of a topic)."""
+REALTIME_NODES = frozenset({'master', 'slave', 'master_arm', 'slave_arm', 'channel', 'recorder',
+                            'operator'})
+"""Processes run under SCHED_RR with ``--realtime-priority``: every node, all at the same level.
+A priority difference between DDS participants delayed their endpoint matching by 0.5-2 s here
+(measured: the recorder at one level below missed up to 1.2 s of the start of a topic), and a
+lower-priority writer on the shared-memory transport can hold a port lock that real-time
+threads then wait on (stalls of 50-670 ms, more frequent with lower-priority threads)."""
 
 
 def _priority_env(name: str, prio: int) -> dict[str, str]:
@@ -327,7 +330,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--lead', type=float, default=1.0,
                    help='seconds between the start command and the scenario start t = 0')
     p.add_argument('--realtime-priority', type=int, default=10, metavar='PRIO',
-                   help='SCHED_RR priority of the side, arm, channel and recorder processes '
+                   help='SCHED_RR priority of every node process, all at the same level '
                    '(0 = normal scheduling; falls back to normal without the privilege)')
     p.add_argument('--transport', choices=('UDPv4', 'SHM', 'default'), default='default',
                    help="Fast DDS builtin transport of the nodes; 'default': what rmw_fastrtps "
