@@ -151,7 +151,8 @@ def _print(report: dict[str, Any]) -> None:
         for side in ('master', 'slave'):
             r = nodes.get(side, {}).get('remote', {})
             if 'late_unexplained' in r:
-                print(f"  {side}: {len(r['late'])} remote_state samples more than 1 ms off, "
+                print(f"  {side}: {r['late_in_run']} remote_state samples more than 1 ms off "
+                      f"during the run, "
                       f"{r['late_during_host_stalls']} during host stalls, "
                       f"{r['late_unexplained']} otherwise")
     m, off = report['metrics'], report.get('offline_metrics', {})

@@ -72,6 +72,8 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
     stalls = report['host_stalls']
     assert stalls['wakeups'] > 0.5 * duration * 1000, stalls  # the monitor ran the whole run
     assert stalls['count'] == len(stalls['intervals_ns']), stalls
+    # Only a monitor above every node tells host stalls from the run's own lateness.
+    assert stalls['scheduling'].startswith('SCHED_FIFO'), stalls
     for side in ('master', 'slave'):
         remote = report['nodes'][side]['remote']
         assert remote['lost'] == 0, remote
@@ -79,16 +81,19 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
         assert remote['duplicates'] == 0, remote
         assert remote['received'] > 0.9 * duration * config.publish_rate, remote
         err = remote['delay_error_ms']
-        # Within 1 ms of the configured delay: the median always and at least 80 % of the
-        # messages here. "Every message" does not hold on 2 shared cores: the host's other
-        # tenants stall the whole VM for a few to 30 ms (measured p99 0.4-0.7 ms when quiet,
-        # 2.5-10 ms and 86-97 % within 1 ms when loaded; README, "Measured figures").
-        assert err['median'] < 0.5, err
-        assert err['within_1'] >= 0.8, err
         # Every sample more than 1 ms off is listed and classified against the host stalls.
         assert len(remote['late']) == round((1 - err['within_1']) * err['count']), remote
-        assert remote['late_during_host_stalls'] + remote['late_unexplained'] == len(
-            remote['late'])
+        assert remote['late_in_run'] + remote['late_after_run'] == len(remote['late'])
+        assert remote['late_during_host_stalls'] + remote['late_unexplained'] == \
+            remote['late_in_run']
+        # Within 1 ms of the configured delay. "Every message" does not hold on 2 shared cores:
+        # the host stops the whole VM for a few to 25 ms, up to 46 % of the time when loaded
+        # (README, "Host stalls"). Outside those stalls at least 95 % of the samples are within
+        # 1 ms (measured 99.4-99.9 % on a calm host, 95.6-99.0 % while it stalls 4-46 % of the
+        # time), and the median is under 0.5 ms unless the host stalls for a tenth of the run.
+        assert remote['late_unexplained'] <= 0.05 * remote['received'], remote
+        if stalls['total_ms'] < 0.1 * duration * 1e3:
+            assert err['median'] < 0.5, (err, stalls)
         assert report['nodes'][side]['step_rate_hz'] > 0.99 / config.dt, report['nodes'][side]
     # The probe's own measurement of the delay on remote_state (a second receiver).
     for topic, delay in (('/slave/remote_state', config.forward_delay),):

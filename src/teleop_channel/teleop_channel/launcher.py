@@ -375,9 +375,14 @@ def _link_summary(run_dir: Path) -> dict[str, Any]:
     return out
 
 
-def _host_stalls(monitor: StallMonitor, stats: dict[str, Any],
-                 config: TeleopConfig) -> dict[str, Any]:
-    """Match each side's late remote samples against the host stalls; print and return it."""
+def _host_stalls(monitor: StallMonitor, stats: dict[str, Any], config: TeleopConfig,
+                 start_ns: int) -> dict[str, Any]:
+    """Match each side's late remote samples against the host stalls; print and return it.
+
+    Only samples due inside the scenario window count: the monitor covers it, and what is still
+    in flight when the nodes are stopped meets the shutdown, not the run.
+    """
+    end_ns = start_ns + round(config.duration * 1e9)
     out: dict[str, Any] = monitor.summary()
     out['intervals_ns'] = [list(iv) for iv in monitor.stalls[:10_000]]
     print(f"host stalls during the run: {out['count']} over {out['threshold_ms']:g} ms, "
@@ -390,12 +395,15 @@ def _host_stalls(monitor: StallMonitor, stats: dict[str, Any],
         delay_ns = round(config.delay_to(side) * 1e9)
         late = [(stamp + delay_ns, stamp + delay_ns + round(err_ms * 1e6))
                 for stamp, err_ms in remote.get('late', [])]
-        got = classify_late(late, monitor.stalls)
+        inside = [m for m in late if start_ns <= m[0] <= end_ns]
+        got = classify_late(inside, monitor.stalls)
+        remote['late_in_run'] = got.late
+        remote['late_after_run'] = len(late) - len(inside)
         remote['late_during_host_stalls'] = got.during_stalls
         remote['late_unexplained'] = got.unexplained
-        print(f'  {side.value:6s} remote_state more than 1 ms off: {got.late} of '
+        print(f'  {side.value:6s} remote_state more than 1 ms off during the run: {got.late} of '
               f"{remote['received']}, {got.during_stalls} during host stalls, "
-              f'{got.unexplained} otherwise')
+              f'{got.unexplained} otherwise ({len(late) - len(inside)} more after its end)')
     return out
 
 
@@ -509,7 +517,7 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
         return code
     print('nodes:')
     stats = _link_summary(run_dir)
-    stalls = _host_stalls(monitor, stats, config)
+    stalls = _host_stalls(monitor, stats, config, start_ns)
     report: dict[str, Any] = {'config': str(args.config), 'gains': config.gains,
                               'start_time_ns': start_ns,
                               'duration': config.duration, 'domain_id': domain,
