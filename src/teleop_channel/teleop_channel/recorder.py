@@ -3,7 +3,8 @@
 Messages are stored as the serialized bytes received (rclpy raw subscriptions), with the time
 DDS received them as the bag timestamp: no decode/encode trip. They are taken in batches at
 ``take_rate`` (:mod:`teleop_channel.inbox`) rather than one executor callback each, so several
-kHz fit in a fraction of a core; the reader history (``qos.depth``) holds them in between. Every
+kHz fit in a fraction of a core; the reader history (``qos.depth``) holds them in between. A
+writer thread at normal scheduling writes them to the bag. Every
 connection carries the QoS profile the topics are published with. When the node shuts down
 (SIGINT and SIGTERM both trigger it) what has arrived is taken a last time, then the bag is
 closed (chunk index and ``metadata.yaml`` written), so nothing already received is lost.
@@ -11,13 +12,18 @@ closed (chunk index and ``metadata.yaml`` written), so nothing already received 
 
 from __future__ import annotations
 
+import contextlib
+import os
+import threading
 import time
+from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.utilities import try_shutdown
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
@@ -93,20 +99,59 @@ class RecorderNode(Node):
                                               offered_qos_profiles=[_bag_qos(qos)])
             self.counts[tap.topic] = 0
             self._taps.append((tap, conn))
+        self.failure: BaseException | None = None
+        self._pending: deque[tuple[Connection, int, bytes]] = deque()
+        self._wake = threading.Event()
+        self._writing = True
+        self._thread = threading.Thread(target=self._run_writer, name='bag-writer', daemon=True)
+        self._thread.start()
         rate = p['take_rate']
         assert isinstance(rate, float)
         self.create_timer(1.0 / rate, self._take)
         log(self).info(f'recording {len(topics)} topics to {bag}')
 
     def _take(self) -> None:
-        """Write every message that has arrived."""
-        write = self.writer.write
+        """Queue every message that has arrived for the writer thread."""
+        pending = self._pending
         for tap, conn in self._taps:
             n = 0
             while (got := tap.take()) is not None:
-                write(conn, got[1], got[0])
+                pending.append((conn, got[1], got[0]))
                 n += 1
             self.counts[tap.topic] += n
+        self._wake.set()
+
+    def _run_writer(self) -> None:
+        """Write the queued messages to the bag, at normal scheduling.
+
+        The MCAP writer now and then spends milliseconds on a chunk (measured: up to 12 ms, about
+        once every 7000 messages). In a real-time thread that held a core against the channel's
+        deliveries; here it only delays the bag, which the queue absorbs. An error ends the node
+        (traceback printed by ``threading.excepthook``, exit code 1).
+        """
+        finished = False
+        try:
+            # This thread touches no DDS, so it can run below the real-time ones (pid 0: this
+            # thread only).
+            with contextlib.suppress(PermissionError):
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            while self._writing or self._pending:
+                self._wake.wait(0.05)
+                self._wake.clear()
+                self._write_pending()
+            finished = True
+        finally:
+            if not finished:
+                self.failure = RuntimeError('the bag writer stopped on an error (traceback '
+                                            'above); the bag may be incomplete')
+                try_shutdown(context=self.context)
+
+    def _write_pending(self) -> None:
+        write = self.writer.write
+        pending = self._pending
+        while pending:
+            conn, stamp, data = pending.popleft()
+            write(conn, stamp, data)
 
     def close(self) -> None:
         """Close the bag (index and metadata written)."""
@@ -116,6 +161,9 @@ class RecorderNode(Node):
                 self._take()
             except RCLError as exc:
                 log(self).warning(f'last take before closing the bag failed: {exc}')
+            self._writing = False
+            self._wake.set()
+            self._thread.join()
             self._inbox.destroy()
             if self._start.is_set:
                 self.writer.set_custom_data(CUSTOM_START_NS, str(self._start.ns))
