@@ -94,6 +94,9 @@ def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) 
     stats = json.loads(stats_file.read_text())
     assert stats['refused'] == 1
     assert stats['forward']['received'] == stats['forward']['delivered'] == 300
+    # Deliveries more than 0.5 ms after stamp + T - lead are listed with their stamps.
+    lead_ms = 0.3
+    assert all(err + lead_ms > 0.5 and stamp in sent for stamp, err in stats['forward']['late'])
     # Input latency: the stamp (taken just before publishing) to the DDS reception.
     assert 0.0 < stats['forward']['input_latency_ms']['median'] < 5.0
 

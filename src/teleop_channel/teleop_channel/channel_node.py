@@ -23,6 +23,7 @@ import threading
 from collections import deque
 from collections.abc import Sequence
 
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -51,6 +52,9 @@ DELAY_PARAMS = ('channel.forward_delay', 'channel.backward_delay')
 
 RCLError = _rclpy.RCLError
 
+LATE_LISTED = 100_000
+"""Most late deliveries listed per line in the statistics."""
+
 
 class RawDelayQueue:
     """FIFO of serialized samples (stamp, bytes) released at stamp + delay, with statistics.
@@ -59,15 +63,17 @@ class RawDelayQueue:
     the raw bytes the channel forwards without decoding; the delay may change at run time.
     """
 
-    def __init__(self, name: str, delay_ns: int, capacity: int = 1 << 19):
+    def __init__(self, name: str, delay_ns: int, capacity: int = 1 << 19, lead_ns: int = 0):
         self.name = name
         self.delay_ns = delay_ns
+        self.lead_ns = lead_ns
         self.queue: deque[tuple[int, bytes]] = deque()
         self.received = 0
         self.delivered = 0
         self.max_queue = 0
         self._err = prefaulted(capacity)
         self._latency = prefaulted(capacity)
+        self._stamps = prefaulted(capacity)
 
     def push(self, stamp: int, data: bytes, arrival: int) -> None:
         """Queue one sample stamped ``stamp`` that reached the channel at ``arrival``."""
@@ -83,17 +89,24 @@ class RawDelayQueue:
             return None
         return self.queue[0][0] + self.delay_ns
 
-    def record(self, error_ns: int) -> None:
-        """Account one delivery ``error_ns`` late."""
+    def record(self, stamp: int, error_ns: int) -> None:
+        """Account the delivery of the sample stamped ``stamp``, ``error_ns`` late."""
         if self.delivered < self._err.size:
             self._err[self.delivered] = error_ns
+            self._stamps[self.delivered] = stamp
         self.delivered += 1
 
     def to_dict(self) -> dict[str, object]:
         """Return the counts and the delivery error (publish time - due time) in ms."""
-        err = self._err[:min(self.delivered, self._err.size)] * 1e-6
+        n = min(self.delivered, self._err.size)
+        err = self._err[:n] * 1e-6
+        # Published more than 0.5 ms after stamp + T - lead: [stamp ns, error ms], at most
+        # LATE_LISTED of them, to tell the channel's lateness from the hop's (late samples at
+        # the receivers carry the same stamps).
+        late = np.flatnonzero(err + self.lead_ns * 1e-6 > 0.5)[:LATE_LISTED]
         latency = self._latency[:min(self.received, self._latency.size)] * 1e-6
         return {'received': self.received, 'delivered': self.delivered,
+                'late': [[int(self._stamps[i]), float(err[i])] for i in late],
                 'input_latency_ms': summary(latency),
                 'note': 'delivery_error_ms is the publish time minus stamp + delay, including the '
                 'delivery lead (negative: published early by the lead)',
@@ -118,8 +131,10 @@ class ChannelNode(Node):
         self._lead_ns = round(lead * 1e9)
         self._cond = threading.Condition()
         self._running = True
-        self.forward = RawDelayQueue('forward', round(config.forward_delay * 1e9))
-        self.backward = RawDelayQueue('backward', round(config.backward_delay * 1e9))
+        self.forward = RawDelayQueue('forward', round(config.forward_delay * 1e9),
+                                     lead_ns=self._lead_ns)
+        self.backward = RawDelayQueue('backward', round(config.backward_delay * 1e9),
+                                      lead_ns=self._lead_ns)
         self._pub_fwd = self.create_publisher(JointState, str(p['topics.to_slave']), qos)
         self._pub_bwd = self.create_publisher(JointState, str(p['topics.to_master']), qos)
         self._lines = ((self.forward, self._pub_fwd), (self.backward, self._pub_bwd))
@@ -174,8 +189,8 @@ class ChannelNode(Node):
                     self._cond.wait(wait)
                     continue
                 line, pub = self._lines[idx]
-                _, data = line.queue.popleft()
-            line.record(self._now() - due)
+                stamp, data = line.queue.popleft()
+            line.record(stamp, self._now() - due)
             try:
                 pub.publish(data)
             except RCLError:
