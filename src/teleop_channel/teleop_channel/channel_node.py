@@ -25,7 +25,6 @@ from collections.abc import Sequence
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -33,7 +32,7 @@ from sensor_msgs.msg import JointState
 from teleop_channel.inbox import Inbox
 from teleop_channel.node_params import channel_params
 from teleop_channel.ros_params import declare_node_params, declare_scenario, validate_updates
-from teleop_channel.runner import run_node
+from teleop_channel.runner import NodeThread, run_node
 from teleop_channel.wire import (
     CpuClock,
     header_stamp_ns,
@@ -49,8 +48,6 @@ from teleop_core.params import SCHEMA
 __all__ = ['DELAY_PARAMS', 'ChannelNode', 'RawDelayQueue', 'main']
 
 DELAY_PARAMS = ('channel.forward_delay', 'channel.backward_delay')
-
-RCLError = _rclpy.RCLError
 
 LATE_LISTED = 100_000
 """Most late deliveries listed per line in the statistics."""
@@ -150,9 +147,8 @@ class ChannelNode(Node):
         self._specs = {n: SCHEMA[n] for n in DELAY_PARAMS}
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
-        self._thread = threading.Thread(target=self._deliver, name='channel-delivery',
-                                        daemon=True)
-        self._thread.start()
+        self.threads = [NodeThread(self.context, self._deliver, 'channel-delivery')]
+        self.threads[0].start()
         log(self).info(
             f'channel: forward T_m = {config.forward_delay * 1e3:g} ms '
             f"({p['topics.master_state']} -> {p['topics.to_slave']}), backward T_s = "
@@ -191,13 +187,7 @@ class ChannelNode(Node):
                 line, pub = self._lines[idx]
                 stamp, data = line.queue.popleft()
             line.record(stamp, self._now() - due)
-            try:
-                pub.publish(data)
-            except RCLError:
-                # Publishing as SIGINT/SIGTERM invalidated the context ends delivery.
-                if self.context.ok():
-                    raise
-                return
+            pub.publish(data)
 
     def _validate(self, parameters: Sequence[Parameter]) -> SetParametersResult:
         return validate_updates(parameters, self._specs)
@@ -226,7 +216,7 @@ class ChannelNode(Node):
         with self._cond:
             self._running = False
             self._cond.notify()
-        self._thread.join(timeout=2.0)
+        self.threads[0].join(timeout=2.0)
         self._inbox.destroy()
         write_stats(str(self.get_parameter('stats_file').value), self.stats())
         f, b = self.forward, self.backward

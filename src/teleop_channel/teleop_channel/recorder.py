@@ -20,10 +20,8 @@ from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.utilities import try_shutdown
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
@@ -32,14 +30,12 @@ from teleop_channel.errors import NodeConfigError
 from teleop_channel.inbox import Inbox, Tap
 from teleop_channel.node_params import recorder_params
 from teleop_channel.ros_params import StartTime, declare_node_params
-from teleop_channel.runner import run_node
+from teleop_channel.runner import NodeThread, RCLError, run_node
 from teleop_channel.wire import CpuClock, log, make_qos, write_stats
 from teleop_core.bag import bag_qos
 from teleop_core.runlog import CUSTOM_START_NS
 
 __all__ = ['RecorderNode', 'main']
-
-RCLError = _rclpy.RCLError
 
 
 def _bag_qos(profile: QoSProfile) -> Qos:
@@ -99,12 +95,11 @@ class RecorderNode(Node):
                                               offered_qos_profiles=[_bag_qos(qos)])
             self.counts[tap.topic] = 0
             self._taps.append((tap, conn))
-        self.failure: BaseException | None = None
         self._pending: deque[tuple[Connection, int, bytes]] = deque()
         self._wake = threading.Event()
         self._writing = True
-        self._thread = threading.Thread(target=self._run_writer, name='bag-writer', daemon=True)
-        self._thread.start()
+        self.threads = [NodeThread(self.context, self._write_queue, 'bag-writer')]
+        self.threads[0].start()
         rate = p['take_rate']
         assert isinstance(rate, float)
         self.create_timer(1.0 / rate, self._take)
@@ -121,30 +116,21 @@ class RecorderNode(Node):
             self.counts[tap.topic] += n
         self._wake.set()
 
-    def _run_writer(self) -> None:
-        """Write the queued messages to the bag, at normal scheduling.
+    def _write_queue(self) -> None:
+        """Write the queued messages to the bag, at normal scheduling (the writer thread).
 
         The MCAP writer now and then spends milliseconds on a chunk (measured: up to 12 ms, about
         once every 7000 messages). In a real-time thread that held a core against the channel's
-        deliveries; here it only delays the bag, which the queue absorbs. An error ends the node
-        (traceback printed by ``threading.excepthook``, exit code 1).
+        deliveries; here it only delays the bag, which the queue absorbs.
         """
-        finished = False
-        try:
-            # This thread touches no DDS, so it can run below the real-time ones (pid 0: this
-            # thread only).
-            with contextlib.suppress(PermissionError):
-                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-            while self._writing or self._pending:
-                self._wake.wait(0.05)
-                self._wake.clear()
-                self._write_pending()
-            finished = True
-        finally:
-            if not finished:
-                self.failure = RuntimeError('the bag writer stopped on an error (traceback '
-                                            'above); the bag may be incomplete')
-                try_shutdown(context=self.context)
+        # This thread touches no DDS, so it can run below the real-time ones (pid 0: this
+        # thread only).
+        with contextlib.suppress(PermissionError):
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        while self._writing or self._pending:
+            self._wake.wait(0.05)
+            self._wake.clear()
+            self._write_pending()
 
     def _write_pending(self) -> None:
         write = self.writer.write
@@ -163,7 +149,7 @@ class RecorderNode(Node):
                 log(self).warning(f'last take before closing the bag failed: {exc}')
             self._writing = False
             self._wake.set()
-            self._thread.join()
+            self.threads[0].join()
             self._inbox.destroy()
             if self._start.is_set:
                 self.writer.set_custom_data(CUSTOM_START_NS, str(self._start.ns))

@@ -5,10 +5,12 @@ from __future__ import annotations
 import gc
 import os
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import rclpy
+from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -19,7 +21,17 @@ from teleop_channel.errors import NodeConfigError
 from teleop_channel.wire import log
 from teleop_core.errors import ConfigError
 
-__all__ = ['RT_PRIORITY_ENV', 'ClosableNode', 'apply_realtime_priority', 'run_node']
+__all__ = [
+    'RT_PRIORITY_ENV',
+    'ClosableNode',
+    'NodeThread',
+    'RCLError',
+    'apply_realtime_priority',
+    'run_node',
+]
+
+RCLError = _rclpy.RCLError
+"""rclpy's error type; among others, what a publish into a context shut down by SIGINT raises."""
 
 RT_PRIORITY_ENV = 'TELEOP_RT_PRIORITY'
 """Environment variable: SCHED_RR priority (1-99) for the whole process; unset or 0 = normal."""
@@ -47,6 +59,39 @@ def apply_realtime_priority() -> str:
     except PermissionError:
         return f'SCHED_RR {prio} not permitted; normal scheduling'
     return f'SCHED_RR priority {prio}'
+
+
+class NodeThread(threading.Thread):
+    """A node's worker thread (daemon): an error in it ends the node.
+
+    ``target`` runs once. An exception ends the thread (its traceback printed by
+    ``threading.excepthook``), sets :attr:`failure` and shuts the node's context down, so the
+    spin loop of :func:`run_node` stops, the node closes and the process exits 1. An
+    :data:`RCLError` raised after the context was shut down (a publish racing SIGINT or SIGTERM)
+    ends the thread normally. :func:`run_node` looks for these threads in the node's
+    ``threads`` attribute.
+    """
+
+    def __init__(self, context: Context, target: Callable[[], None], name: str):
+        super().__init__(name=name, daemon=True)
+        self._context = context
+        self._work = target
+        self.failure: str | None = None
+
+    def run(self) -> None:
+        """Run the target; see the class docstring."""
+        finished = False
+        try:
+            self._work()
+            finished = True
+        except RCLError:
+            if self._context.ok():
+                raise
+            finished = True
+        finally:
+            if not finished:
+                self.failure = f'thread {self.name!r} stopped on an error (traceback above)'
+                try_shutdown(context=self._context)
 
 
 class ClosableNode(Protocol):
@@ -80,7 +125,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         while node.context.ok():
             try:
                 executor.spin_once(timeout_sec=0.1)
-            except _rclpy.RCLError:
+            except RCLError:
                 # A callback published just as SIGINT/SIGTERM invalidated the context.
                 if node.context.ok():
                     raise
@@ -97,8 +142,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
                 close()
             node.destroy_node()  # type: ignore[no-untyped-call]
         try_shutdown()
-    failure = getattr(node, 'failure', None)
-    if failure is not None:
-        print(f'node failed: {failure}', file=sys.stderr)
+    failures = [t.failure for t in getattr(node, 'threads', ()) if t.failure is not None]
+    if failures:
+        print(f"node failed: {'; '.join(failures)}", file=sys.stderr)
         return 1
     return 0

@@ -23,17 +23,14 @@ Both publish ``<side>/controller_state`` (std_msgs/Float64MultiArray, layout
 
 from __future__ import annotations
 
-import threading
 import time
 from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from rclpy.utilities import try_shutdown
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -41,7 +38,7 @@ from teleop_channel.cdr import JointStateCodec, decode_joint_state
 from teleop_channel.inbox import Inbox
 from teleop_channel.node_params import side_params
 from teleop_channel.ros_params import StartTime, declare_node_params, declare_scenario
-from teleop_channel.runner import run_node
+from teleop_channel.runner import NodeThread, run_node
 from teleop_channel.wire import (
     CpuClock,
     RateStats,
@@ -59,8 +56,6 @@ from teleop_core.runlog import CONTROLLER_STATE_FIELDS
 from teleop_core.stepper import SideStepper
 
 __all__ = ['SideNode', 'main', 'stamp_ns', 'to_time']
-
-RCLError = _rclpy.RCLError
 
 _MAX_LATE = 100_000
 """Most late samples listed in the statistics file."""
@@ -137,7 +132,6 @@ class SideNode(Node):
     def __init__(self, side: Side, **kwargs: object):
         super().__init__(side.value, **kwargs)  # type: ignore[arg-type]
         self.side = side
-        self.failure: BaseException | None = None
         self.config = declare_scenario(self)
         p = declare_node_params(self, side_params(side))
         self._now = ros_clock_ns(self)
@@ -179,14 +173,13 @@ class SideNode(Node):
         self._operator = (self._inbox.subscribe(WrenchStamped, topic['operator_force'], qos)
                           if side is Side.MASTER else None)
         self._running = True
-        self._thread: threading.Thread | None = None
+        self.threads: list[NodeThread] = []
         loop = p['loop_rate']
         assert isinstance(loop, float)
         if self._mode == 'sim':
             self._state_pub = self.create_publisher(JointState, topic['joint_states'], qos)
             self._loop_ns = round(1e9 / loop)
-            self._thread = threading.Thread(target=self._run_loop, name=f'{side.value}-loop',
-                                            daemon=True)
+            self.threads.append(NodeThread(self.context, self._loop, f'{side.value}-loop'))
         else:
             self._cmd = Float64MultiArray()
             lead = p['driver_prediction_lead']
@@ -206,8 +199,8 @@ class SideNode(Node):
             f'{self.config.gains}, ' + (
                 f'start in {(self._start.ns - now) * 1e-9:.2f} s' if self._start.is_set
                 else 'waiting for start_time_ns'))
-        if self._thread is not None:
-            self._thread.start()
+        for thread in self.threads:
+            thread.start()
 
     # ---- inputs ------------------------------------------------------------------------------
     def _take_inputs(self, now: int) -> int:
@@ -301,39 +294,19 @@ class SideNode(Node):
         self._ticks.mark(now)
         self._catch_up(self._take_inputs(now))
 
-    def _run_loop(self) -> None:
-        """The sim-mode loop thread: wake on the ``loop_rate`` grid from the start, cycle.
-
-        An exception ends the thread (its traceback printed by ``threading.excepthook``) and the
-        node with it: the context is shut down and :attr:`failure` makes the exit code 1.
-        """
-        finished = False
-        try:
-            self._loop()
-            finished = True
-        finally:
-            if not finished:
-                self.failure = RuntimeError(f'the {self.side.value} loop thread stopped on an '
-                                            'error (traceback above)')
-                try_shutdown(context=self.context)
-
     def _loop(self) -> None:
+        """The sim-mode loop thread: wake on the ``loop_rate`` grid from the start, cycle."""
         period = self._loop_ns
-        try:
-            while self._running and self.context.ok():
-                if not self._start.is_set:
-                    self._take_inputs(self._now())
-                    time.sleep(0.01)
-                    continue
-                self._cycle()
-                now = self._now()
-                wake = self._start.ns + ((now - self._start.ns) // period + 1) * period
-                # Capped so that a jump of a simulated clock cannot put the loop to sleep.
-                time.sleep(min(wake - now, period) * 1e-9)
-        except RCLError:
-            # Publishing as SIGINT/SIGTERM invalidated the context ends the loop normally.
-            if self.context.ok():
-                raise
+        while self._running and self.context.ok():
+            if not self._start.is_set:
+                self._take_inputs(self._now())
+                time.sleep(0.01)
+                continue
+            self._cycle()
+            now = self._now()
+            wake = self._start.ns + ((now - self._start.ns) // period + 1) * period
+            # Capped so that a jump of a simulated clock cannot put the loop to sleep.
+            time.sleep(min(wake - now, period) * 1e-9)
 
     # ---- driver backend ----------------------------------------------------------------------
     def _on_measured(self, data: bytes) -> None:
@@ -390,8 +363,9 @@ class SideNode(Node):
     def close(self) -> None:
         """Stop the loop, write the statistics file and log a one-line summary."""
         self._running = False
-        if self._thread is not None and self._thread.is_alive():
-            self._thread.join(timeout=2.0)
+        for thread in self.threads:
+            if thread.is_alive():
+                thread.join(timeout=2.0)
         stats = self.stats()
         path = self.get_parameter('stats_file').value
         write_stats(str(path), stats)
