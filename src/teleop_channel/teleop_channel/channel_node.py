@@ -27,6 +27,7 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from sensor_msgs.msg import JointState
 
 from teleop_channel.inbox import Inbox
@@ -48,6 +49,9 @@ from teleop_core.params import SCHEMA
 __all__ = ['DELAY_PARAMS', 'ChannelNode', 'RawDelayQueue', 'main']
 
 DELAY_PARAMS = ('channel.forward_delay', 'channel.backward_delay')
+
+_Delivery = tuple['RawDelayQueue', Publisher, int, bytes, int]
+"""(line, publisher, stamp, serialized sample, due time) of one sample to publish."""
 
 LATE_LISTED = 100_000
 """Most late deliveries listed per line in the statistics."""
@@ -170,24 +174,39 @@ class ChannelNode(Node):
                 line.push(stamp, data, arrival)
 
     def _deliver(self) -> None:
-        while True:
+        """The delivery thread: take the inputs once per wake-up, publish all that is due."""
+        while self._running:
             with self._cond:
-                if not self._running:
-                    return
                 self._take()
-                dues = [(d, i) for i, (line, _) in enumerate(self._lines)
-                        if (d := line.due()) is not None]
-                wait = self._poll_s
-                if dues:
-                    due, idx = min(dues)
-                    wait = min(wait, (due - self._lead_ns - self._now()) * 1e-9)
-                if wait > 0:
-                    self._cond.wait(wait)
+                batch = self._pop_due(self._now() + self._lead_ns)
+                if not batch:
+                    self._cond.wait(self._sleep_s())
                     continue
-                line, pub = self._lines[idx]
-                stamp, data = line.queue.popleft()
-            line.record(stamp, self._now() - due)
-            pub.publish(data)
+            for line, pub, stamp, data, due in batch:
+                line.record(stamp, self._now() - due)
+                pub.publish(data)
+
+    def _pop_due(self, limit: int) -> list[_Delivery]:
+        """Remove every head sample due by ``limit``, earliest first across the lines."""
+        out: list[_Delivery] = []
+        while True:
+            best: tuple[int, RawDelayQueue, Publisher] | None = None
+            for line, pub in self._lines:
+                d = line.due()
+                if d is not None and d <= limit and (best is None or d < best[0]):
+                    best = (d, line, pub)
+            if best is None:
+                return out
+            due, line, pub = best
+            stamp, data = line.queue.popleft()
+            out.append((line, pub, stamp, data, due))
+
+    def _sleep_s(self) -> float:
+        """Until the next head sample is due (minus the lead), at most ``input_poll_period``."""
+        dues = [d for line, _ in self._lines if (d := line.due()) is not None]
+        if not dues:
+            return self._poll_s
+        return max(0.0, min(self._poll_s, (min(dues) - self._lead_ns - self._now()) * 1e-9))
 
     def _validate(self, parameters: Sequence[Parameter]) -> SetParametersResult:
         return validate_updates(parameters, self._specs)
