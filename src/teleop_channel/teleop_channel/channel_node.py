@@ -23,7 +23,6 @@ import threading
 from collections import deque
 from collections.abc import Sequence
 
-import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -37,6 +36,7 @@ from teleop_channel.runner import NodeThread, run_node
 from teleop_channel.wire import (
     CpuClock,
     header_stamp_ns,
+    listed,
     log,
     make_qos,
     prefaulted,
@@ -52,9 +52,6 @@ DELAY_PARAMS = ('channel.forward_delay', 'channel.backward_delay')
 
 _Delivery = tuple['RawDelayQueue', Publisher, int, bytes, int]
 """(line, publisher, stamp, serialized sample, due time) of one sample to publish."""
-
-LATE_LISTED = 100_000
-"""Most late deliveries listed per line in the statistics."""
 
 
 class RawDelayQueue:
@@ -101,13 +98,12 @@ class RawDelayQueue:
         """Return the counts and the delivery error (publish time - due time) in ms."""
         n = min(self.delivered, self._err.size)
         err = self._err[:n] * 1e-6
-        # Published more than 0.5 ms after stamp + T - lead: [stamp ns, error ms], at most
-        # LATE_LISTED of them, to tell the channel's lateness from the hop's (late samples at
-        # the receivers carry the same stamps).
-        late = np.flatnonzero(err + self.lead_ns * 1e-6 > 0.5)[:LATE_LISTED]
+        # Published more than 0.5 ms after stamp + T - lead, to tell the channel's lateness from
+        # the hop's (late samples at the receivers carry the same stamps).
+        late = listed(self._stamps[:n], err, err + self.lead_ns * 1e-6 > 0.5)
         latency = self._latency[:min(self.received, self._latency.size)] * 1e-6
         return {'received': self.received, 'delivered': self.delivered,
-                'late': [[int(self._stamps[i]), float(err[i])] for i in late],
+                'late': late,
                 'input_latency_ms': summary(latency),
                 'note': 'delivery_error_ms is the publish time minus stamp + delay, including the '
                 'delivery lead (negative: published early by the lead)',

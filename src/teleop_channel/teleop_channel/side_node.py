@@ -42,6 +42,7 @@ from teleop_channel.runner import NodeThread, run_node
 from teleop_channel.wire import (
     CpuClock,
     RateStats,
+    listed,
     log,
     make_qos,
     prefaulted,
@@ -56,9 +57,6 @@ from teleop_core.runlog import CONTROLLER_STATE_FIELDS
 from teleop_core.stepper import SideStepper
 
 __all__ = ['SideNode', 'main', 'stamp_ns', 'to_time']
-
-_MAX_LATE = 100_000
-"""Most late samples listed in the statistics file."""
 
 _DRIVER_DRAIN_PERIOD = 0.05
 """Driver mode: period of the timer that takes the inputs while no measurement arrives, s."""
@@ -112,14 +110,12 @@ class LinkStats:
         """Return the counts and the delay error (measured - configured) in ms.
 
         ``late`` lists [stamp ns, error ms] of every sample more than 1 ms off (at most
-        :data:`_MAX_LATE` of them), for the launcher to match against host stalls.
+        :data:`teleop_channel.wire.LISTED_MAX`), for the launcher to match against host stalls.
         """
         n = min(self.count, self._err.size)
         err = self._err[:n] * 1e-6
-        worst = np.argsort(-np.abs(err))[:5]
-        late = np.flatnonzero(np.abs(err) > 1.0)[:_MAX_LATE]
-        return {'worst': [[int(self._stamp[i]), float(err[i])] for i in worst],
-                'late': [[int(self._stamp[i]), float(err[i])] for i in late],
+        return {'worst': listed(self._stamp, err, np.argsort(-np.abs(err))[:5]),
+                'late': listed(self._stamp, err, np.abs(err) > 1.0),
                 'received': self.count, 'lost': self.lost, 'reordered': self.reordered,
                 'duplicates': self.duplicates, 'refused': self.refused,
                 'expected_delay_ms': self.expected_ns * 1e-6,

@@ -22,10 +22,12 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from teleop_channel.errors import NodeConfigError
 
 __all__ = [
+    'LISTED_MAX',
     'CpuClock',
     'Log',
     'RateStats',
     'header_stamp_ns',
+    'listed',
     'log',
     'make_qos',
     'prefaulted',
@@ -118,6 +120,20 @@ def prefaulted(n: int) -> np.ndarray:
     buf = np.empty(n, dtype=np.int64)
     buf.fill(0)
     return buf
+
+
+LISTED_MAX = 100_000
+"""Most samples :func:`listed` puts into a statistics file."""
+
+
+def listed(stamps: np.ndarray, values: np.ndarray, where: np.ndarray) -> list[list[float]]:
+    """[stamp ns, value] of the samples where ``where`` holds, at most :data:`LISTED_MAX`.
+
+    ``where`` is a boolean mask over the samples or an array of their indices; the lists go into
+    the statistics files (late samples, the worst ones) for the launcher to match by stamp.
+    """
+    idx = np.flatnonzero(where) if where.dtype == bool else where
+    return [[int(stamps[i]), float(values[i])] for i in idx[:LISTED_MAX]]
 
 
 def summary(values: np.ndarray) -> dict[str, float]:
