@@ -229,6 +229,14 @@ def _stop_order(nodes: list[NodeProcess]) -> list[NodeProcess]:
     return sorted(nodes, key=lambda n: order.index(n.name))
 
 
+def _raise_if_died(nodes: list[NodeProcess]) -> None:
+    """:raises LaunchError: naming the first node that has exited."""
+    dead = [n for n in nodes if n.poll() is not None]
+    if dead:
+        raise LaunchError(f"node '{dead[0].name}' died during start-up (exit code "
+                          f'{dead[0].returncode}); see {dead[0].log}')
+
+
 def _wait_for_graph(probe: Node, deadline: float, nodes: list[NodeProcess]) -> None:
     """Wait until every recorded topic has a publisher and the recorder among its subscribers.
 
@@ -244,10 +252,7 @@ def _wait_for_graph(probe: Node, deadline: float, nodes: list[NodeProcess]) -> N
                 missing.append(full)
         if not missing:
             return
-        dead = [n for n in nodes if n.poll() is not None]
-        if dead:
-            raise LaunchError(f"node '{dead[0].name}' died during start-up (exit code "
-                              f'{dead[0].returncode}); see {dead[0].log}')
+        _raise_if_died(nodes)
         if time.monotonic() > deadline:
             raise LaunchError(f"topic(s) {', '.join(missing)} not connected (a publisher and "
                               'the recorder) before the start-up timeout')
@@ -269,10 +274,7 @@ def _discover_and_start(names: Sequence[str], domain_id: int, timeout: float,
         deadline = time.monotonic() + timeout
         missing = set(names)
         while missing:
-            dead = [n for n in nodes if n.poll() is not None]
-            if dead:
-                raise LaunchError(f"node '{dead[0].name}' died during start-up (exit code "
-                                  f'{dead[0].returncode}); see {dead[0].log}')
+            _raise_if_died(nodes)
             missing = set(names) - set(probe.get_node_names())
             if not missing:
                 break
