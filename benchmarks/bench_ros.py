@@ -146,8 +146,9 @@ def _print(report: dict[str, Any]) -> None:
     print(f'total cpu (steady state): {sum(cpu.values()):.2f} cores')
     hs = report.get('host_stalls')
     if hs:
-        print(f"host stalls: {hs['count']} over {hs['threshold_ms']:g} ms, longest "
-              f"{hs['max_ms']:.1f} ms ({hs['scheduling']})")
+        print(f"host stalls: {hs['count']} over {hs['threshold_ms']:g} ms on CPUs "
+              f"{hs.get('cpus')}, longest {hs['max_ms']:.1f} ms, some CPU stalled "
+              f"{hs['total_ms']:.1f} ms ({hs['scheduling']})")
         for side in ('master', 'slave'):
             r = nodes.get(side, {}).get('remote', {})
             if 'late_unexplained' in r:

@@ -12,6 +12,7 @@ The LMI gate runs first, as in ``teleop-launch``: uncertified delays stop the la
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
+from teleop_channel.dds_profile import PROFILE_ENV, resolve_dds_profile
 from teleop_channel.launcher import certify_config
 from teleop_core.config import load_config
 
@@ -31,7 +33,7 @@ def _nodes(context: Any) -> list[Node]:
     """Certify the delays, then describe every node process."""
     arg = {name: LaunchConfiguration(name).perform(context)
            for name in ('config', 'gains', 'arm', 'bag', 'force', 'startup',
-                        'realtime_priority', 'transport')}
+                        'realtime_priority', 'transport', 'dds_profile')}
     config = load_config(arg['config'], gains=arg['gains'] or None)
     gate = certify_config(config)
     forced = arg['force'].lower() in ('1', 'true', 'yes')
@@ -41,8 +43,11 @@ def _nodes(context: Any) -> list[Node]:
     start_ns = time.time_ns() + round(float(arg['startup']) * 1e9)
     shared: list[Any] = [arg['config'], {'gains': config.gains}]
     timed = [*shared, {'start_time_ns': start_ns}]
+    profile, _ = resolve_dds_profile(arg['dds_profile'] or None, arg['config'], os.environ)
     rt_env = {'TELEOP_RT_PRIORITY': arg['realtime_priority'],
               'FASTDDS_BUILTIN_TRANSPORTS': arg['transport']}
+    if profile is not None:  # with 'none', a profile set in the environment still applies
+        rt_env[PROFILE_ENV] = str(profile)
     custom = [f'teleop.gains={config.gains}', f'teleop.certified={str(gate.certified).lower()}',
               f'teleop.certificate={gate.message}']
     if not gate.certified:
@@ -59,7 +64,7 @@ def _nodes(context: Any) -> list[Node]:
         Node(package='teleop_master', executable='master', name='master',
              parameters=[*timed, {'arm': arg['arm']}], additional_env=rt_env, output='screen'),
         Node(package='teleop_master', executable='operator', name='operator',
-             parameters=timed, output='screen'),
+             parameters=timed, additional_env=rt_env, output='screen'),
     ]
     if arg['arm'] == 'driver':
         nodes += [
@@ -91,5 +96,9 @@ def generate_launch_description() -> LaunchDescription:
                               description='Fast DDS builtin transport (DEFAULT | UDPv4 | SHM; '
                               'UDPv4 and SHM take effect only when ROS_AUTOMATIC_DISCOVERY_RANGE '
                               'is not LOCALHOST)'),
+        DeclareLaunchArgument('dds_profile', default_value='',
+                              description="Fast DDS XML profile of the nodes; '' = the one in "
+                              "the environment, else fastdds.xml beside config; 'none' = Fast "
+                              'DDS defaults'),
     ]
     return LaunchDescription([*args, OpaqueFunction(function=_nodes)])

@@ -18,6 +18,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from teleop_channel.cdr import decode_joint_state
+from teleop_channel.dds_profile import PROFILE_ENV
 from teleop_core.config import load_config
 from teleop_core.report import scan_bag
 from tests.ros_harness import (
@@ -31,6 +32,8 @@ from tests.ros_harness import (
 )
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+PROFILE = CONFIG.parent / 'fastdds.xml'
 
 def _series(rec_data: list[bytes]) -> dict[int, tuple[float, float]]:
     out = {}
@@ -62,12 +65,17 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
                     and all(len(r.times) > 20 for r in cs.values()), 20.0,
                     'samples on remote_state and controller_state')
         # The default transport (rmw_fastrtps on localhost): shared memory plus UDP.
-        assert all('dds.shm' in _dds_threads(k) for k in children_of(launcher.pid))
+        kids = children_of(launcher.pid)
+        assert all('dds.shm' in _dds_threads(k) for k in kids)
+        # Every node runs with the project's Fast DDS profile (config/fastdds.xml).
+        profiles = {_environ(k).get(PROFILE_ENV) for k in kids}
+        assert profiles == {str(PROFILE)}, profiles
         code = launcher.wait(duration + 40.0)
     out = launcher.output()
     assert code == 0, out
     # Post-shutdown phase: exit codes are the launcher's, nodes' reports are in the run report.
     report = json.loads((bag / 'teleop_run.json').read_text())
+    assert report['dds_profile'] == str(PROFILE), report['dds_profile']
     start = report['start_time_ns']
     stalls = report['host_stalls']
     assert stalls['wakeups'] > 0.5 * duration * 1000, stalls  # the monitor ran the whole run
@@ -117,6 +125,7 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['version'] == 9
     assert meta['storage_identifier'] == 'mcap'
+    assert meta['custom_data']['teleop.dds_profile'] == str(PROFILE), meta['custom_data']
     for topic in [*topics, '/master/controller_state', '/slave/controller_state',
                   '/master/operator_force']:
         assert counts.get(topic, 0) > 0, (topic, counts)
@@ -137,6 +146,11 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
     assert np.max(np.abs(e1)) < 0.05, np.max(np.abs(e1))
 
 
+def _environ(pid: int) -> dict[str, str]:
+    raw = Path(f'/proc/{pid}/environ').read_bytes().split(b'\0')
+    return dict(e.decode().partition('=')[::2] for e in raw if b'=' in e)
+
+
 def _dds_threads(pid: int) -> set[str]:
     names = set()
     for task in Path(f'/proc/{pid}/task').iterdir():
@@ -150,7 +164,8 @@ def test_transport_option_takes_effect(tmp_path: Path, kernels: None) -> None:
     domain = 55
     launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration', '3',
                                               '--domain-id', str(domain), '--transport',
-                                              'UDPv4'), tmp_path / 'launcher.log')
+                                              'UDPv4', '--dds-profile', 'none'),
+                    tmp_path / 'launcher.log')
     with processes([launcher], domain):
         deadline = time.monotonic() + 40.0
         while 'running for' not in launcher.output():
@@ -159,8 +174,11 @@ def test_transport_option_takes_effect(tmp_path: Path, kernels: None) -> None:
             time.sleep(0.1)
         kids = children_of(launcher.pid)
         threads = {cmdline(k).split(' -m ')[-1].split()[0]: _dds_threads(k) for k in kids}
+        profiles = [_environ(k).get(PROFILE_ENV) for k in kids]
         code = launcher.wait(40.0)
     assert code == 0, launcher.output()
+    assert 'DDS profile: none' in launcher.output()
+    assert profiles == [None] * len(kids), profiles  # --dds-profile none: Fast DDS defaults
     assert len(threads) == 5, threads
     for node, names in threads.items():
         assert 'dds.udp' in names, (node, names)

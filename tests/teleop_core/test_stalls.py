@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -61,8 +62,54 @@ def test_monitor_records_a_stall_of_its_own_process() -> None:
     assert all(b - a > 5 * MS for a, b in mon.stalls)
     assert summary['count'] == len(mon.stalls) >= 1
     assert any(a <= t1 and b >= t0 for a, b in mon.stalls)
+    # Every monitor thread waits for the GIL, whichever CPU it watches: each records the stall.
+    for cpu in mon.cpus:
+        assert any(a <= t1 and b >= t0 for a, b in mon.per_cpu[cpu]), cpu
 
 
 def test_invalid_settings_are_refused() -> None:
     with pytest.raises(ValueError, match='positive'):
         StallMonitor(period_ns=0)
+
+
+def test_one_pinned_thread_per_cpu() -> None:
+    """Each monitor thread runs on its own CPU only; the default watches every allowed CPU."""
+    cpus = sorted(os.sched_getaffinity(0))
+    mon = StallMonitor()
+    assert mon.cpus == cpus
+    seen: dict[int, set[int]] = {}
+    original = StallMonitor._set_scheduling
+
+    def spy(self: StallMonitor, cpu: int) -> None:
+        original(self, cpu)
+        seen[cpu] = os.sched_getaffinity(0)
+
+    one = StallMonitor(cpus=[cpus[-1]])
+    try:
+        StallMonitor._set_scheduling = spy  # type: ignore[method-assign]
+        with one:
+            time.sleep(0.02)
+    finally:
+        StallMonitor._set_scheduling = original  # type: ignore[method-assign]
+    assert seen == {cpus[-1]: {cpus[-1]}}
+    assert one.wakeups > 5
+    assert os.sched_getaffinity(0) == set(cpus)  # the caller's own affinity is untouched
+
+
+def test_summary_counts_time_with_some_cpu_stalled_once() -> None:
+    """Overlapping stalls of two CPUs add up to their union, not their sum."""
+    mon = StallMonitor(cpus=[0])
+    mon.per_cpu = {0: [(0, 10 * MS), (20 * MS, 21 * MS)], 1: [(5 * MS, 12 * MS)]}
+    mon.counts = {0: 2, 1: 1}
+    s = mon.summary()
+    assert s['count'] == 3
+    assert s['total_ms'] == pytest.approx(13.0)  # [0, 12] and [20, 21]
+    assert s['max_ms'] == pytest.approx(10.0)
+    assert s['per_cpu'] == {'0': {'count': 2, 'total_ms': 11.0, 'max_ms': 10.0},
+                            '1': {'count': 1, 'total_ms': 7.0, 'max_ms': 7.0}}
+    assert mon.stalls == [(0, 10 * MS), (5 * MS, 12 * MS), (20 * MS, 21 * MS)]
+
+
+def test_no_cpu_is_refused() -> None:
+    with pytest.raises(ValueError, match='at least one CPU'):
+        StallMonitor(cpus=[])

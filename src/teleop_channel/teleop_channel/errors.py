@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ['LaunchError', 'NodeConfigError']
+__all__ = ['DdsProfileError', 'LaunchError', 'NodeConfigError']
 
 
 class NodeConfigError(ValueError):
@@ -11,3 +11,7 @@ class NodeConfigError(ValueError):
 
 class LaunchError(RuntimeError):
     """The launcher could not start, run or stop the system."""
+
+
+class DdsProfileError(ValueError):
+    """The Fast DDS profile file is missing or not a Fast DDS XML profile."""

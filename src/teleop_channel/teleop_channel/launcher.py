@@ -50,7 +50,8 @@ import teleop_channel
 import teleop_core
 import teleop_master
 import teleop_slave
-from teleop_channel.errors import LaunchError
+from teleop_channel.dds_profile import PROFILE_ENV, resolve_dds_profile
+from teleop_channel.errors import DdsProfileError, LaunchError
 from teleop_channel.runner import RT_PRIORITY_ENV
 from teleop_core.bag import BagError
 from teleop_core.config import Side, TeleopConfig, load_config, parse_override
@@ -61,6 +62,7 @@ from teleop_core.runlog import (
     CUSTOM_CERTIFICATE,
     CUSTOM_CERTIFIED,
     CUSTOM_CONFIG,
+    CUSTOM_DDS_PROFILE,
     CUSTOM_DURATION,
     CUSTOM_GAINS,
     CUSTOM_SOURCE,
@@ -339,6 +341,10 @@ def _parser() -> argparse.ArgumentParser:
                    'picks (shared memory plus UDP on localhost). UDPv4 or SHM also set '
                    'ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET, because under LOCALHOST rmw_fastrtps '
                    'replaces the builtin transports with its own')
+    p.add_argument('--dds-profile', metavar='FILE|none',
+                   help='Fast DDS XML profile of every node (FASTRTPS_DEFAULT_PROFILES_FILE); '
+                   'default: the one already in the environment, else fastdds.xml beside '
+                   "--config; 'none': Fast DDS defaults")
     p.add_argument('--compare', action='store_true',
                    help='also run the offline simulator on the same scenario and compare')
     return p
@@ -387,9 +393,10 @@ def _host_stalls(monitor: StallMonitor, stats: dict[str, Any], config: TeleopCon
     end_ns = start_ns + round(config.duration * 1e9)
     out: dict[str, Any] = monitor.summary()
     out['intervals_ns'] = [list(iv) for iv in monitor.stalls[:10_000]]
-    print(f"host stalls during the run: {out['count']} over {out['threshold_ms']:g} ms, "
-          f"longest {out['max_ms']:.1f} ms, {out['total_ms']:.1f} ms in all "
-          f"({out['scheduling']})")
+    per_cpu = ', '.join(f"CPU {c} {v['count']}" for c, v in out['per_cpu'].items())
+    print(f"host stalls during the run: {out['count']} over {out['threshold_ms']:g} ms "
+          f"({per_cpu}), longest {out['max_ms']:.1f} ms, some CPU stalled for "
+          f"{out['total_ms']:.1f} ms in all ({out['scheduling']})")
     for side in Side:
         remote = stats.get(side.value, {}).get('remote')
         if remote is None:
@@ -419,6 +426,11 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
     except ConfigError as exc:
         print(f'teleop-launch: configuration error: {exc}', file=sys.stderr)
         return EXIT_CONFIG
+    try:
+        profile, profile_why = resolve_dds_profile(args.dds_profile, args.config, os.environ)
+    except DdsProfileError as exc:
+        print(f'teleop-launch: {exc}', file=sys.stderr)
+        return EXIT_CONFIG
     gate = certify_config(config)
     verdict = 'CERTIFIED' if gate.certified else 'NOT CERTIFIED'
     text = gate.message if gate.message.startswith(verdict) else f'{verdict}: {gate.message}'
@@ -430,7 +442,8 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
               f'teleop.k={config.controller.k:g}', f'teleop.a={config.controller.a:g}',
               f'teleop.forward_delay={config.forward_delay:g}',
               f'teleop.backward_delay={config.backward_delay:g}',
-              f'{CUSTOM_DURATION}={config.duration:g}']
+              f'{CUSTOM_DURATION}={config.duration:g}',
+              f'{CUSTOM_DDS_PROFILE}={profile or "none"}']
     if not gate.certified:
         if not args.force:
             print('teleop-launch: refusing to start: the configured delays are not certified '
@@ -468,6 +481,11 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
                   f"{env['ROS_AUTOMATIC_DISCOVERY_RANGE']}); using SUBNET", file=sys.stderr)
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
         env['FASTDDS_BUILTIN_TRANSPORTS'] = args.transport
+    if profile is None:
+        env.pop(PROFILE_ENV, None)
+    else:
+        env[PROFILE_ENV] = str(profile)
+    print(f'DDS profile: {profile or "none"} ({profile_why})')
     env['PYTHONPATH'] = os.pathsep.join([*_package_paths(), env.get('PYTHONPATH', '')])
     nodes = node_plan(args, str(Path(args.config).resolve()), run_dir, bag, custom)
     start_ns = 0
@@ -523,6 +541,7 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
     report: dict[str, Any] = {'config': str(args.config), 'gains': config.gains,
                               'start_time_ns': start_ns,
                               'duration': config.duration, 'domain_id': domain,
+                              'dds_profile': str(profile) if profile else None,
                               'gate': {'certified': gate.certified, 'message': gate.message,
                                        'forced': not gate.certified},
                               'nodes': stats, 'host_stalls': stalls}

@@ -13,6 +13,7 @@ __all__ = [
     'CUSTOM_CERTIFICATE',
     'CUSTOM_CERTIFIED',
     'CUSTOM_CONFIG',
+    'CUSTOM_DDS_PROFILE',
     'CUSTOM_DURATION',
     'CUSTOM_GAINS',
     'CUSTOM_SOURCE',
@@ -53,6 +54,8 @@ RUN_TOPICS: dict[str, str] = {
 # Keys of the bag's custom metadata (metadata.yaml, custom_data).
 CUSTOM_GAINS = 'teleop.gains'
 CUSTOM_CONFIG = 'teleop.config'
+CUSTOM_DDS_PROFILE = 'teleop.dds_profile'
+"""Fast DDS XML profile the nodes ran with (a path, or none)."""
 CUSTOM_CERTIFIED = 'teleop.certified'
 CUSTOM_CERTIFICATE = 'teleop.certificate'
 CUSTOM_WARNING = 'teleop.warning'
