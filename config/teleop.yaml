@@ -110,6 +110,7 @@
   ros__parameters:
     delivery_lead: 0.0003           # s; published this much before stamp + T (one DDS hop)
     input_poll_period: 0.001        # s; longest time between two takes of the input samples
+    delivery_threads: 2             # pinned one per CPU; the first awake delivers (1 = unpinned)
 /recorder:
   ros__parameters:
     take_rate: 100.0                # Hz; arrived messages taken and written in batches

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -14,6 +15,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from teleop_channel.cdr import JointStateCodec, decode_joint_state
+from teleop_channel.channel_node import delivery_pins
 from tests.ros_harness import Proc, node_argv, probe, processes
 
 pytestmark = pytest.mark.ros
@@ -115,3 +117,40 @@ def test_two_domains_never_see_each_other(tmp_path: Path) -> None:
         assert 'operator' not in other.node.get_node_names()
         code = operator.stop()
     assert code == 0, operator.output()
+
+
+def _pinned_tasks(pid: int) -> list[str]:
+    """CPU lists of the process's threads that may run on fewer CPUs than the process."""
+    allowed = len(os.sched_getaffinity(pid))
+    out = []
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        cpus = os.sched_getaffinity(int(task.name))
+        if len(cpus) < allowed:
+            out.append(','.join(str(c) for c in sorted(cpus)))
+    return sorted(out)
+
+
+def test_delivery_threads_are_pinned_one_per_cpu(tmp_path: Path) -> None:
+    """Default: one delivery thread pinned to each of two CPUs; delivery_threads:=1: none."""
+    cpus = sorted(os.sched_getaffinity(0))
+    two = Proc('channel2', node_argv('teleop_channel.channel_node'), tmp_path / 'two.log')
+    one = Proc('channel1', node_argv('teleop_channel.channel_node', 'delivery_threads:=1'),
+               tmp_path / 'one.log')
+    with probe(57) as pr, processes([two, one], 57):
+        pr.wait_for(lambda: 'channel: forward' in two.output()
+                    and 'channel: forward' in one.output(), 20.0, 'both channels up')
+        pinned_two, pinned_one = _pinned_tasks(two.pid), _pinned_tasks(one.pid)
+        codes = two.stop(), one.stop()
+    assert codes == (0, 0), (two.output(), one.output())
+    expected = [str(c) for c in cpus[:2]] if len(cpus) > 1 else []
+    assert pinned_two == expected, pinned_two
+    assert pinned_one == [], pinned_one
+
+
+def test_delivery_pins_at_most_one_thread_per_cpu() -> None:
+    assert delivery_pins(2, {0, 1}) == [0, 1]
+    assert delivery_pins(4, {3, 1}) == [1, 3]  # no second thread on a CPU
+    assert delivery_pins(2, {5}) == [None]  # one CPU: a single, unpinned thread
+    assert delivery_pins(1, {0, 1}) == [None]
+    with pytest.raises(ValueError, match='at least one'):
+        delivery_pins(0, {0})

@@ -19,9 +19,11 @@ sender's publication latency. The delays change at run time only through a param
 
 from __future__ import annotations
 
+import functools
+import os
 import threading
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -46,7 +48,7 @@ from teleop_channel.wire import (
 )
 from teleop_core.params import SCHEMA
 
-__all__ = ['DELAY_PARAMS', 'ChannelNode', 'RawDelayQueue', 'main']
+__all__ = ['DELAY_PARAMS', 'ChannelNode', 'RawDelayQueue', 'delivery_pins', 'main']
 
 DELAY_PARAMS = ('channel.forward_delay', 'channel.backward_delay')
 
@@ -113,6 +115,19 @@ class RawDelayQueue:
                 'delay_ms': self.delay_ns * 1e-6, 'delivery_error_ms': summary(err)}
 
 
+def delivery_pins(count: int, cpus: Iterable[int]) -> list[int | None]:
+    """CPU of each delivery thread: one thread per CPU, at most ``count`` (``None``: unpinned).
+
+    A second thread on a CPU that already has one could not wake while that CPU is stalled
+    either, so there are never more threads than CPUs; a single thread is left unpinned.
+    """
+    allowed = sorted(cpus)
+    if count < 1 or not allowed:
+        raise ValueError(f'need at least one thread and one CPU (count {count}, cpus {allowed})')
+    n = min(count, len(allowed))
+    return [None] if n == 1 else list[int | None](allowed[:n])
+
+
 class ChannelNode(Node):
     """Constant-delay channel between the two sides; see the module docstring."""
 
@@ -147,8 +162,13 @@ class ChannelNode(Node):
         self._specs = {n: SCHEMA[n] for n in DELAY_PARAMS}
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
-        self.threads = [NodeThread(self.context, self._deliver, 'channel-delivery')]
-        self.threads[0].start()
+        count = p['delivery_threads']
+        assert isinstance(count, int)
+        pins = delivery_pins(count, os.sched_getaffinity(0))
+        self.threads = [NodeThread(self.context, functools.partial(self._deliver, cpu),
+                                   f'channel-delivery-{i}') for i, cpu in enumerate(pins)]
+        for thread in self.threads:
+            thread.start()
         log(self).info(
             f'channel: forward T_m = {config.forward_delay * 1e3:g} ms '
             f"({p['topics.master_state']} -> {p['topics.to_slave']}), backward T_s = "
@@ -169,8 +189,15 @@ class ChannelNode(Node):
                     continue
                 line.push(stamp, data, arrival)
 
-    def _deliver(self) -> None:
-        """The delivery thread: take the inputs once per wake-up, publish all that is due."""
+    def _deliver(self, cpu: int | None) -> None:
+        """A delivery thread: take the inputs once per wake-up, publish all that is due.
+
+        With several threads, each sleeps on its own CPU (a sleeping thread's timer fires on the
+        CPU it sleeps on, so a stalled CPU delays only its own threads) and whichever wakes first
+        does the work; the publishing happens under the lock, so order holds across threads.
+        """
+        if cpu is not None:
+            os.sched_setaffinity(0, {cpu})  # pid 0: this thread only
         while self._running:
             with self._cond:
                 self._take()
@@ -178,9 +205,9 @@ class ChannelNode(Node):
                 if not batch:
                     self._cond.wait(self._sleep_s())
                     continue
-            for line, pub, stamp, data, due in batch:
-                line.record(stamp, self._now() - due)
-                pub.publish(data)
+                for line, pub, stamp, data, due in batch:
+                    line.record(stamp, self._now() - due)
+                    pub.publish(data)
 
     def _pop_due(self, limit: int) -> list[_Delivery]:
         """Remove every head sample due by ``limit``, earliest first across the lines."""
@@ -230,8 +257,9 @@ class ChannelNode(Node):
         """Stop the delivery thread and write the statistics file."""
         with self._cond:
             self._running = False
-            self._cond.notify()
-        self.threads[0].join(timeout=2.0)
+            self._cond.notify_all()
+        for thread in self.threads:
+            thread.join(timeout=2.0)
         self._inbox.destroy()
         write_stats(str(self.get_parameter('stats_file').value), self.stats())
         f, b = self.forward, self.backward

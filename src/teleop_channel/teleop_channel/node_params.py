@@ -151,6 +151,11 @@ def channel_params() -> list[NodeParam]:
                             'input samples by the delivery thread (it also takes them at every '
                             'delivery); keep it well below the delays', 's', low=1e-5,
                             high=0.1), 0.001),
+        NodeParam(ParamSpec('delivery_threads', _I, 'delivery threads, each pinned to its own '
+                            'CPU (at most one per CPU the process may use); all sleep to the '
+                            'same due times and the first awake publishes, so one stalled CPU '
+                            'does not hold a delivery up; 1 = one thread, not pinned', low=1,
+                            high=64), 2),
         _topic('master_state', 'master joint_states (input of the forward line)',
                'master/joint_states'),
         _topic('slave_state', 'slave joint_states (input of the backward line)',
