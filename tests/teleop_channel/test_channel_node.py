@@ -134,7 +134,8 @@ def test_delivery_threads_are_pinned_one_per_cpu(tmp_path: Path) -> None:
     """Default: one delivery thread pinned to each of two CPUs; delivery_threads:=1: none."""
     cpus = sorted(os.sched_getaffinity(0))
     two = Proc('channel2', node_argv('teleop_channel.channel_node'), tmp_path / 'two.log')
-    one = Proc('channel1', node_argv('teleop_channel.channel_node', 'delivery_threads:=1'),
+    one = Proc('channel1', node_argv('teleop_channel.channel_node',
+                                        'channel:delivery_threads:=1'),
                tmp_path / 'one.log')
     with probe(57) as pr, processes([two, one], 57):
         pr.wait_for(lambda: 'channel: forward' in two.output()

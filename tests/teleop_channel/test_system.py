@@ -82,6 +82,9 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
     assert stalls['count'] == len(stalls['intervals_ns']), stalls
     # Only a monitor above every node tells host stalls from the run's own lateness.
     assert stalls['scheduling'].startswith('SCHED_FIFO'), stalls
+    assert stalls['cpus'] == sorted(os.sched_getaffinity(0)), stalls  # one thread per CPU
+    assert sorted(int(c) for c in stalls['per_cpu']) == stalls['cpus'], stalls
+    assert sum(v['count'] for v in stalls['per_cpu'].values()) == stalls['count'], stalls
     for side in ('master', 'slave'):
         remote = report['nodes'][side]['remote']
         assert remote['lost'] == 0, remote
@@ -95,11 +98,12 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
         assert remote['late_during_host_stalls'] + remote['late_unexplained'] == \
             remote['late_in_run']
         # Within 1 ms of the configured delay. "Every message" does not hold on 2 shared cores:
-        # the host stops the whole VM for a few to 25 ms, up to 46 % of the time when loaded
-        # (README, "Host stalls"). Outside those stalls at least 95 % of the samples are within
-        # 1 ms (measured 99.4-99.9 % on a calm host, 95.6-99.0 % while it stalls 4-46 % of the
-        # time), and the median is under 0.5 ms unless the host stalls for a tenth of the run.
-        assert remote['late_unexplained'] <= 0.05 * remote['received'], remote
+        # the host takes a virtual CPU away for a few to 25 ms, up to a quarter of the time when
+        # loaded (README, "Host stalls"). Outside those stalls at least 98 % of the samples are
+        # within 1 ms (measured: 99.94-100 % on a calm host, at least 99.76 % with a CPU
+        # stalled 25 % of the run), and the median is under 0.5 ms unless a CPU stalls for a
+        # tenth of the run.
+        assert remote['late_unexplained'] <= 0.02 * remote['received'], remote
         if stalls['total_ms'] < 0.1 * duration * 1e3:
             assert err['median'] < 0.5, (err, stalls)
         assert report['nodes'][side]['step_rate_hz'] > 0.99 / config.dt, report['nodes'][side]
