@@ -23,7 +23,7 @@ from launch_ros.actions import Node
 
 from launch import LaunchDescription
 from teleop_channel.dds_profile import PROFILE_ENV, resolve_dds_profile
-from teleop_channel.launcher import certify_config
+from teleop_channel.launcher import certify_config, run_custom_data
 from teleop_core.config import load_config
 
 _DEFAULT_CONFIG = str(Path(__file__).resolve().parent.parent / 'config' / 'teleop.yaml')
@@ -48,14 +48,11 @@ def _nodes(context: Any) -> list[Node]:
               'FASTDDS_BUILTIN_TRANSPORTS': arg['transport']}
     if profile is not None:  # with 'none', a profile set in the environment still applies
         rt_env[PROFILE_ENV] = str(profile)
-    custom = [f'teleop.gains={config.gains}', f'teleop.certified={str(gate.certified).lower()}',
-              f'teleop.certificate={gate.message}']
-    if not gate.certified:
-        custom.append('teleop.warning=WARNING: FORCED RUN: the configured delays are NOT '
-                      'certified by the LMI gate')
+    custom = run_custom_data(config, arg['config'], gate, profile, 'ros2 launch')
     nodes = [
         Node(package='teleop_channel', executable='recorder', name='recorder',
-             parameters=[{'bag': arg['bag'], 'custom_data': custom}], additional_env=rt_env,
+             parameters=[*timed, {'bag': arg['bag'], 'custom_data': custom}],
+             additional_env=rt_env,
              output='screen'),
         Node(package='teleop_channel', executable='channel', name='channel',
              parameters=shared, additional_env=rt_env, output='screen'),

@@ -74,7 +74,7 @@ from teleop_core.stalls import StallMonitor, classify_late
 from teleop_core.stepper import ArmStepper, SideStepper
 
 __all__ = ['EXIT_CONFIG', 'EXIT_DIED', 'EXIT_REFUSED', 'EXIT_STOP', 'Gate', 'NodeProcess',
-           'certify_config', 'main', 'node_plan']
+           'certify_config', 'forced_warning', 'main', 'node_plan', 'run_custom_data']
 
 EXIT_REFUSED = 1
 EXIT_CONFIG = 2
@@ -152,6 +152,33 @@ class NodeProcess:
             os.killpg(self.proc.pid, signal.SIGKILL)
         self.returncode = code
         return code
+
+
+def forced_warning(gate: Gate) -> str:
+    """The warning of a run started although its delays are not certified."""
+    return ('WARNING: FORCED RUN: the configured delays are NOT certified by the LMI gate '
+            f'({gate.message}); stability is not guaranteed')
+
+
+def run_custom_data(config: TeleopConfig, config_path: str | Path, gate: Gate,
+                    profile: Path | None, source: str) -> list[str]:
+    """``key=value`` entries the recorder stores in the bag's ``custom_data``.
+
+    The run configuration, the gate's verdict (and the warning of a forced run), the Fast DDS
+    profile and which tool started the run; ``teleop-report`` reads them back.
+    """
+    custom = [f'{CUSTOM_GAINS}={config.gains}',
+              f'{CUSTOM_CONFIG}={Path(config_path).resolve()}',
+              f'{CUSTOM_CERTIFIED}={str(gate.certified).lower()}',
+              f'{CUSTOM_CERTIFICATE}={gate.message}', f'{CUSTOM_SOURCE}={source}',
+              f'teleop.k={config.controller.k:g}', f'teleop.a={config.controller.a:g}',
+              f'teleop.forward_delay={config.forward_delay:g}',
+              f'teleop.backward_delay={config.backward_delay:g}',
+              f'{CUSTOM_DURATION}={config.duration:g}',
+              f'{CUSTOM_DDS_PROFILE}={profile or "none"}']
+    if not gate.certified:
+        custom.append(f'{CUSTOM_WARNING}={forced_warning(gate)}')
+    return custom
 
 
 def _package_paths() -> list[str]:
@@ -435,24 +462,13 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
     verdict = 'CERTIFIED' if gate.certified else 'NOT CERTIFIED'
     text = gate.message if gate.message.startswith(verdict) else f'{verdict}: {gate.message}'
     print(f'LMI gate: {text}')
-    custom = [f'{CUSTOM_GAINS}={config.gains}',
-              f'{CUSTOM_CONFIG}={Path(args.config).resolve()}',
-              f'{CUSTOM_CERTIFIED}={str(gate.certified).lower()}',
-              f'{CUSTOM_CERTIFICATE}={gate.message}', f'{CUSTOM_SOURCE}=teleop-launch',
-              f'teleop.k={config.controller.k:g}', f'teleop.a={config.controller.a:g}',
-              f'teleop.forward_delay={config.forward_delay:g}',
-              f'teleop.backward_delay={config.backward_delay:g}',
-              f'{CUSTOM_DURATION}={config.duration:g}',
-              f'{CUSTOM_DDS_PROFILE}={profile or "none"}']
+    custom = run_custom_data(config, args.config, gate, profile, 'teleop-launch')
     if not gate.certified:
         if not args.force:
             print('teleop-launch: refusing to start: the configured delays are not certified '
                   '(use --force to run anyway)', file=sys.stderr)
             return EXIT_REFUSED
-        warning = ('WARNING: FORCED RUN: the configured delays are NOT certified by the LMI '
-                   f'gate ({gate.message}); stability is not guaranteed')
-        print('!' * 78 + f'\n{warning}\n' + '!' * 78, file=sys.stderr)
-        custom.append(f'{CUSTOM_WARNING}={warning}')
+        print('!' * 78 + f'\n{forced_warning(gate)}\n' + '!' * 78, file=sys.stderr)
 
     # Load the compiled kernels once here, so that every node finds them in the on-disk cache.
     SideStepper(config, Side.MASTER, builtin_operator=False).advance(1)
