@@ -120,7 +120,8 @@ def run(duration: float, gains: str | None, arm: str, latency: float, *, domain:
 def _print(report: dict[str, Any]) -> None:
     nodes = report['nodes']
     cpu = report['steady_cpu']
-    print(f"gains {report['gains']}, duration {report['duration']:g} s")
+    print(f"gains {report['gains']}, duration {report['duration']:g} s, DDS profile "
+          f"{report.get('dds_profile') or 'none (Fast DDS defaults)'}")
     print(f"{'node':10s} {'cpu':>5s} {'loop Hz':>9s} {'steps Hz':>9s} {'publish Hz':>10s}  "
           'link')
     for name in sorted(cpu):
