@@ -75,6 +75,16 @@ class Proc:
         """Whether it is still alive."""
         return self.popen is not None and self.popen.poll() is None
 
+    def wait_for_output(self, text: str, timeout: float) -> None:
+        """Wait until it has printed ``text``; fail at once if it exits first."""
+        deadline = time.monotonic() + timeout
+        while text not in self.output():
+            assert self.running(), f'{self.name} exited before printing {text!r}:\n' + \
+                self.output()
+            assert time.monotonic() < deadline, f'{self.name}: no {text!r} in {timeout:g} s:\n' + \
+                self.output()
+            time.sleep(0.1)
+
     def send(self, sig: int) -> None:
         """Send ``sig`` to its process group."""
         with contextlib.suppress(ProcessLookupError):

@@ -137,9 +137,9 @@ def test_delivery_threads_are_pinned_one_per_cpu(tmp_path: Path) -> None:
     one = Proc('channel1', node_argv('teleop_channel.channel_node',
                                         'channel:delivery_threads:=1'),
                tmp_path / 'one.log')
-    with probe(57) as pr, processes([two, one], 57):
-        pr.wait_for(lambda: 'channel: forward' in two.output()
-                    and 'channel: forward' in one.output(), 20.0, 'both channels up')
+    with processes([two, one], 57):
+        for channel in (two, one):
+            channel.wait_for_output('channel: forward', 20.0)
         pinned_two, pinned_one = _pinned_tasks(two.pid), _pinned_tasks(one.pid)
         codes = two.stop(), one.stop()
     assert codes == (0, 0), (two.output(), one.output())

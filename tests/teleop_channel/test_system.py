@@ -7,7 +7,6 @@ import json
 import os
 import re
 import signal
-import time
 from pathlib import Path
 
 import numpy as np
@@ -171,11 +170,7 @@ def test_transport_option_takes_effect(tmp_path: Path, kernels: None) -> None:
                                               'UDPv4', '--dds-profile', 'none'),
                     tmp_path / 'launcher.log')
     with processes([launcher], domain):
-        deadline = time.monotonic() + 40.0
-        while 'running for' not in launcher.output():
-            assert launcher.running(), launcher.output()
-            assert time.monotonic() < deadline, launcher.output()
-            time.sleep(0.1)
+        launcher.wait_for_output('running for', 40.0)
         kids = children_of(launcher.pid)
         threads = {cmdline(k).split(' -m ')[-1].split()[0]: _dds_threads(k) for k in kids}
         profiles = [_environ(k).get(PROFILE_ENV) for k in kids]
@@ -196,11 +191,7 @@ def test_launcher_stops_everything_and_names_a_dead_node(tmp_path: Path, kernels
                                               '--domain-id', str(domain)),
                     tmp_path / 'launcher.log')
     with processes([launcher], domain):
-        deadline = time.monotonic() + 30.0
-        while 'running for' not in launcher.output():
-            assert launcher.running(), launcher.output()
-            assert time.monotonic() < deadline, launcher.output()
-            time.sleep(0.1)
+        launcher.wait_for_output('running for', 30.0)
         kids = children_of(launcher.pid)
         channel = [k for k in kids if 'teleop_channel.channel_node' in cmdline(k)]
         assert channel, [cmdline(k) for k in kids]
