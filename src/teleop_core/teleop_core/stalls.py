@@ -49,7 +49,7 @@ class StallMonitor:
             raise ValueError('cpus must name at least one CPU')
         self.per_cpu: dict[int, list[tuple[int, int]]] = {c: [] for c in self.cpus}
         self.counts = dict.fromkeys(self.cpus, 0)
-        self.wakeups = 0
+        self._wakeups = dict.fromkeys(self.cpus, 0)  # each thread writes only its own CPU's
         self.scheduling = 'not started'
         self._stop = threading.Event()
         self._threads = [threading.Thread(target=self._run, args=(c,), name=f'stall-monitor-{c}',
@@ -80,17 +80,18 @@ class StallMonitor:
         return sum(self.counts.values())
 
     @property
+    def wakeups(self) -> int:
+        """Wake-ups of every monitor thread so far."""
+        return sum(self._wakeups.values())
+
+    @property
     def stalls(self) -> list[tuple[int, int]]:
         """The recorded stalls of every CPU, ordered by start."""
         return sorted(iv for ivs in self.per_cpu.values() for iv in ivs)
 
     def _set_scheduling(self, cpu: int) -> None:
         # pid 0: the calling thread only, not the process.
-        try:
-            os.sched_setaffinity(0, {cpu})
-        except OSError as exc:
-            self.scheduling = f'CPU {cpu} not usable ({exc.strerror})'
-            raise
+        os.sched_setaffinity(0, {cpu})
         if self.priority <= 0:
             self.scheduling = 'normal scheduling'
             return
@@ -104,26 +105,24 @@ class StallMonitor:
     def _run(self, cpu: int) -> None:
         try:
             self._set_scheduling(cpu)
-        except OSError:
+        except OSError as exc:
+            self.scheduling = f'CPU {cpu} not usable ({exc.strerror})'
             return
         stalls = self.per_cpu[cpu]
         period = self.period_ns
-        wakeups = 0
         due = time.time_ns() + period
         while not self._stop.is_set():
             delay = due - time.time_ns()
             if delay > 0:
                 time.sleep(delay * 1e-9)
             woke = time.time_ns()
-            wakeups += 1
+            self._wakeups[cpu] += 1
             if woke - due > self.threshold_ns:
                 self.counts[cpu] += 1
                 if len(stalls) < self.capacity:
                     stalls.append((due, woke))
                 due = woke  # no burst of catch-up wake-ups after a stall
             due += period
-        with _LOCK:
-            self.wakeups += wakeups
 
     def summary(self) -> dict[str, object]:
         """Count, time with at least one CPU stalled, longest stall (ms), per-CPU figures."""
@@ -137,9 +136,6 @@ class StallMonitor:
                 'max_ms': max((c['max_ms'] for c in per_cpu.values()), default=0.0),
                 'threshold_ms': self.threshold_ns * 1e-6, 'scheduling': self.scheduling,
                 'cpus': list(self.cpus), 'per_cpu': per_cpu, 'wakeups': self.wakeups}
-
-
-_LOCK = threading.Lock()
 
 
 def _union_ns(intervals: Sequence[tuple[int, int]]) -> int:
