@@ -55,3 +55,10 @@ def test_truncated_or_big_endian_data_is_refused() -> None:
         decode_joint_state(b'\x00\x00\x00\x00' + bytes(40))
     with pytest.raises(ValueError, match='too short'):
         header_stamp_ns(b'\x00\x01\x00')
+    # Cut anywhere after the header: still a ValueError (the nodes refuse and count it).
+    whole = JointStateCodec(['master_joint1', 'master_joint2']).encode(
+        1, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
+    assert decode_joint_state(whole)[0] == 1
+    for cut in range(16, len(whole)):
+        with pytest.raises(ValueError, match='truncated'):
+            decode_joint_state(whole[:cut])

@@ -80,18 +80,22 @@ def decode_joint_state(data: bytes) -> tuple[int, tuple[float, ...], tuple[float
     if len(data) < 16 or data[1] not in (0x01, 0x03):
         raise ValueError('expected a little-endian CDR JointState')
     sec, nsec = _STAMP.unpack_from(data, 4)
-    off = _skip_frame_and_names(data)
-    arrays = []
-    for _ in range(3):
-        off = _align(off, 4)
-        (n,) = _U32.unpack_from(data, off)
-        off += 4
-        if n:
-            off = _align(off, 8)
-            arrays.append(struct.unpack_from(f'<{n}d', data, off))
-            off += 8 * n
-        else:
-            arrays.append(())
+    try:
+        off = _skip_frame_and_names(data)
+        arrays = []
+        for _ in range(3):
+            off = _align(off, 4)
+            (n,) = _U32.unpack_from(data, off)
+            off += 4
+            if n:
+                off = _align(off, 8)
+                arrays.append(struct.unpack_from(f'<{n}d', data, off))
+                off += 8 * n
+            else:
+                arrays.append(())
+    except struct.error as exc:
+        # Callers refuse bad samples by catching ValueError; a cut-off sample is one of them.
+        raise ValueError(f'truncated JointState ({len(data)} bytes): {exc}') from None
     return int(sec) * 1_000_000_000 + int(nsec), arrays[0], arrays[1], arrays[2]
 
 
