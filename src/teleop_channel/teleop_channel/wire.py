@@ -8,6 +8,7 @@ decode/encode round trip.
 from __future__ import annotations
 
 import json
+import os
 import struct
 import time
 from collections.abc import Callable
@@ -15,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rclpy.impl import rcutils_logger
 from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -38,6 +40,11 @@ __all__ = [
 
 _LE = struct.Struct('<iI')
 _BE = struct.Struct('>iI')
+
+
+# rclpy keys a throttled message by its first calling frame outside rclpy; registered here, this
+# file is skipped too, so each call site keeps its own throttle instead of all sharing Log.error's.
+rcutils_logger._internal_callers.append(os.path.realpath(__file__))
 
 
 class Log:
