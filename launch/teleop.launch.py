@@ -24,6 +24,7 @@ from launch_ros.actions import Node
 from launch import LaunchDescription
 from teleop_channel.dds_profile import PROFILE_ENV, resolve_dds_profile
 from teleop_channel.launcher import certify_config, run_custom_data
+from teleop_channel.runner import RT_PRIORITY_ENV
 from teleop_core.config import load_config
 
 _DEFAULT_CONFIG = str(Path(__file__).resolve().parent.parent / 'config' / 'teleop.yaml')
@@ -44,7 +45,7 @@ def _nodes(context: Any) -> list[Node]:
     shared: list[Any] = [arg['config'], {'gains': config.gains}]
     timed = [*shared, {'start_time_ns': start_ns}]
     profile, _ = resolve_dds_profile(arg['dds_profile'] or None, arg['config'], os.environ)
-    rt_env = {'TELEOP_RT_PRIORITY': arg['realtime_priority'],
+    rt_env = {RT_PRIORITY_ENV: arg['realtime_priority'],
               'FASTDDS_BUILTIN_TRANSPORTS': arg['transport']}
     if profile is not None:  # with 'none', a profile set in the environment still applies
         rt_env[PROFILE_ENV] = str(profile)

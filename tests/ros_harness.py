@@ -27,8 +27,8 @@ from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.utilities import try_shutdown
 
-from teleop_core.config import Side, load_config
-from teleop_core.stepper import ArmStepper, SideStepper
+from teleop_core.config import load_config
+from teleop_core.stepper import warm_kernels as _warm
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIG = REPO / 'config' / 'teleop.yaml'
@@ -254,7 +254,4 @@ def cmdline(pid: int) -> str:
 
 def warm_kernels() -> None:
     """Compile or load the numba kernels once, so node processes find them in the disk cache."""
-    config = load_config(CONFIG)
-    SideStepper(config, Side.MASTER, builtin_operator=False).advance(1)
-    SideStepper(config, Side.SLAVE).control((0.0, 0.0), (0.0, 0.0))
-    ArmStepper(config, Side.MASTER).advance(1)
+    _warm(load_config(CONFIG))

@@ -26,6 +26,7 @@ from teleop_channel.runner import run_node
 from teleop_channel.wire import CpuClock, RateStats, log, make_qos, ros_clock_ns, write_stats
 from teleop_core.config import Side
 from teleop_core.errors import SampleError
+from teleop_core.runlog import joint_names
 from teleop_core.stepper import ArmStepper
 
 __all__ = ['ArmSimNode', 'main']
@@ -61,7 +62,7 @@ class ArmSimNode(Node):
         self._pubs = RateStats()
         self.rejected = 0
         qos = make_qos(p['qos.reliability'], p['qos.depth'])
-        self._codec = JointStateCodec([f'{side.value}_joint1', f'{side.value}_joint2'])
+        self._codec = JointStateCodec(joint_names(side.value))
         scratch = ArmStepper(self.config, side)
         scratch.advance(1)  # load the compiled kernel before the first tick
         self._pub = self.create_publisher(JointState, str(p['topics.joint_states']), qos)

@@ -71,7 +71,7 @@ from teleop_core.runlog import (
 )
 from teleop_core.sim import simulate
 from teleop_core.stalls import StallMonitor, classify_late
-from teleop_core.stepper import ArmStepper, SideStepper
+from teleop_core.stepper import warm_kernels
 
 __all__ = ['EXIT_CONFIG', 'EXIT_DIED', 'EXIT_REFUSED', 'EXIT_STOP', 'Gate', 'NodeProcess',
            'certify_config', 'forced_warning', 'main', 'node_plan', 'run_custom_data']
@@ -233,24 +233,20 @@ def node_plan(args: argparse.Namespace, config_path: str, run_dir: Path,
         ('operator', 'teleop_master.operator', ros('operator')),
     ]
     return [NodeProcess(name, module, argv, run_dir / f'{name}.log',
-                        extra=_priority_env(name, args.realtime_priority))
+                        extra=_priority_env(args.realtime_priority))
             for name, module, argv in entries]
 
 
-REALTIME_NODES = frozenset({'master', 'slave', 'master_arm', 'slave_arm', 'channel', 'recorder',
-                            'operator'})
-"""Processes run under SCHED_RR with ``--realtime-priority``: every node, all at the same level.
-A priority difference between DDS participants delayed their endpoint matching by 0.5-2 s here
-(measured: the recorder at one level below missed up to 1.2 s of the start of a topic), and a
-lower-priority writer on the shared-memory transport can hold a port lock that real-time
-threads then wait on (stalls of 50-670 ms, more frequent with lower-priority threads)."""
+def _priority_env(prio: int) -> dict[str, str]:
+    """Scheduling of a node process: SCHED_RR at ``--realtime-priority``, every node alike.
 
-
-def _priority_env(name: str, prio: int) -> dict[str, str]:
-    """Scheduling of a node process: see ``--realtime-priority`` and :data:`REALTIME_NODES`."""
-    if prio <= 0 or name not in REALTIME_NODES:
-        return {}
-    return {RT_PRIORITY_ENV: str(min(99, prio))}
+    All at one level: a priority difference between DDS participants delayed their endpoint
+    matching by 0.5-2 s here (measured: the recorder at one level below missed up to 1.2 s of the
+    start of a topic), and a lower-priority writer on the shared-memory transport can hold a port
+    lock that real-time threads then wait on (stalls of 50-670 ms, more frequent with
+    lower-priority threads).
+    """
+    return {RT_PRIORITY_ENV: str(min(99, prio))} if prio > 0 else {}
 
 
 def _stop_order(nodes: list[NodeProcess]) -> list[NodeProcess]:
@@ -471,9 +467,7 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911, PLR0912 - 
         print('!' * 78 + f'\n{forced_warning(gate)}\n' + '!' * 78, file=sys.stderr)
 
     # Load the compiled kernels once here, so that every node finds them in the on-disk cache.
-    SideStepper(config, Side.MASTER, builtin_operator=False).advance(1)
-    SideStepper(config, Side.SLAVE).control((0.0, 0.0), (0.0, 0.0))
-    ArmStepper(config, Side.MASTER).advance(1)
+    warm_kernels(config)
 
     domain = args.domain_id if args.domain_id is not None else random.randint(1, 39)
     run_dir = Path(tempfile.mkdtemp(prefix='teleop-run-'))

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from teleop_core.config import Side
 from teleop_core.params import Kind, ParamSpec, ParamValue
-from teleop_core.runlog import RUN_TOPICS
+from teleop_core.runlog import CONTROLLER_STATE_RATE, OPERATOR_FORCE_RATE, RUN_TOPICS
 
 __all__ = [
     'ARM_MODES',
@@ -90,7 +90,7 @@ def side_params(side: Side) -> list[NodeParam]:
                             high=100000.0), 250.0),
         NodeParam(ParamSpec('controller_state_rate', _D, 'rate of controller_state; rounded to '
                             'a whole number of joint_states periods', 'Hz', low=0.0,
-                            low_open=True, high=100000.0), 50.0),
+                            low_open=True, high=100000.0), CONTROLLER_STATE_RATE),
         NodeParam(ParamSpec('driver_prediction_lead', _D, 'driver mode: before computing a '
                             'command, the measured state is predicted with the arm model to '
                             'when the command will act: its age plus this expected command '
@@ -174,7 +174,7 @@ def operator_params() -> list[NodeParam]:
     return [
         _start(),
         NodeParam(ParamSpec('publish_rate', _D, 'rate of operator_force', 'Hz', low=0.0,
-                            low_open=True, high=100000.0), 100.0),
+                            low_open=True, high=100000.0), OPERATOR_FORCE_RATE),
         NodeParam(ParamSpec('frame_id', _S, 'frame of the wrench (task space of the master)'),
                   'master_base'),
         _topic('operator_force', 'operator force, geometry_msgs/WrenchStamped',

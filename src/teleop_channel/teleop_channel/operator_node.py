@@ -15,8 +15,15 @@ from rclpy.node import Node
 from teleop_channel.node_params import operator_params
 from teleop_channel.ros_params import StartTime, declare_node_params, declare_scenario
 from teleop_channel.runner import run_node
-from teleop_channel.side_node import to_time
-from teleop_channel.wire import CpuClock, RateStats, log, make_qos, ros_clock_ns, write_stats
+from teleop_channel.wire import (
+    CpuClock,
+    RateStats,
+    log,
+    make_qos,
+    ros_clock_ns,
+    to_time,
+    write_stats,
+)
 
 __all__ = ['OperatorNode', 'main']
 

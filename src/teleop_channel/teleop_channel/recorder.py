@@ -86,14 +86,12 @@ class RecorderNode(Node):
         assert isinstance(start, int)
         # Recorded in the metadata at close, so that reports know the scenario window.
         self._start = StartTime(self, start)
-        self.counts: dict[str, int] = {}
         self._inbox = Inbox(self, time.time_ns)
         self._taps: list[tuple[Tap, Connection]] = []
         for topic, typ in zip(topics, types, strict=True):
             tap = self._inbox.subscribe(_msg_class(str(typ)), str(topic), qos)
             conn = self.writer.add_connection(tap.topic, str(typ), typestore=store,
                                               offered_qos_profiles=[_bag_qos(qos)])
-            self.counts[tap.topic] = 0
             self._taps.append((tap, conn))
         self._pending: deque[tuple[Connection, int, bytes]] = deque()
         self._wake = threading.Event()
@@ -105,15 +103,17 @@ class RecorderNode(Node):
         self.create_timer(1.0 / rate, self._take)
         log(self).info(f'recording {len(topics)} topics to {bag}')
 
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages taken so far, per topic."""
+        return {tap.topic: tap.count for tap, _ in self._taps}
+
     def _take(self) -> None:
         """Queue every message that has arrived for the writer thread."""
         pending = self._pending
         for tap, conn in self._taps:
-            n = 0
             while (got := tap.take()) is not None:
                 pending.append((conn, got[1], got[0]))
-                n += 1
-            self.counts[tap.topic] += n
         self._wake.set()
 
     def _write_queue(self) -> None:
@@ -154,11 +154,11 @@ class RecorderNode(Node):
             if self._start.is_set:
                 self.writer.set_custom_data(CUSTOM_START_NS, str(self._start.ns))
             self.writer.close()
-            total = sum(self.counts.values())
+            counts = self.counts
             cpu = self._cpu.to_dict()
             write_stats(str(self.get_parameter('stats_file').value),
-                        {'node': 'recorder', 'messages': dict(self.counts), 'cpu': cpu})
-            print(f'[recorder] {total} messages on {len(self.counts)} topics, bag closed '
+                        {'node': 'recorder', 'messages': counts, 'cpu': cpu})
+            print(f'[recorder] {sum(counts.values())} messages on {len(counts)} topics, bag closed '
                   f"(cpu share {cpu['cpu_share']:.2f})", flush=True)
 
 

@@ -27,7 +27,6 @@ import time
 from collections.abc import Sequence
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -50,13 +49,14 @@ from teleop_channel.wire import (
     summary,
     write_stats,
 )
-from teleop_core.config import Side, TeleopConfig
+from teleop_core.config import Side
 from teleop_core.controller import O_E, O_R, O_SAT, O_SIG2, O_TAU
 from teleop_core.errors import SampleError
-from teleop_core.runlog import CONTROLLER_STATE_FIELDS
-from teleop_core.stepper import SideStepper
+from teleop_core.runlog import CONTROLLER_STATE_FIELDS, joint_names
+from teleop_core.stepper import SideStepper, warm_kernels
+from teleop_core.validate import vec2
 
-__all__ = ['SideNode', 'main', 'stamp_ns', 'to_time']
+__all__ = ['SideNode', 'main']
 
 _DRIVER_DRAIN_PERIOD = 0.05
 """Driver mode: period of the timer that takes the inputs while no measurement arrives, s."""
@@ -64,16 +64,6 @@ _DRIVER_DRAIN_PERIOD = 0.05
 _MAX_PREDICTION_STEPS = 40
 """Longest prediction of a measurement in driver mode (40 steps = 10 ms at the default dt)."""
 
-
-
-def to_time(t_ns: int) -> Time:
-    """builtin_interfaces/Time of a ROS time in ns."""
-    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
-
-
-def stamp_ns(stamp: Time) -> int:
-    """ROS time in ns of a builtin_interfaces/Time."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 class LinkStats:
@@ -132,6 +122,7 @@ class SideNode(Node):
         p = declare_node_params(self, side_params(side))
         self._now = ros_clock_ns(self)
         self._mode = str(p['arm'])
+        self._sim = self._mode == 'sim'
         now = self._now()
         start = p['start_time_ns']
         assert isinstance(start, int)
@@ -144,13 +135,13 @@ class SideNode(Node):
         assert isinstance(rate, float)
         self._cs_every = max(1, round(self.config.publish_rate / rate))
         self._published_k = -1
-        self._samples = 0
         qos = make_qos(p['qos.reliability'], p['qos.depth'])
         topic = {k.removeprefix('topics.'): str(v) for k, v in p.items()
                  if k.startswith('topics.')}
-        self._names = [f'{side.value}_joint1', f'{side.value}_joint2']
-        self._codec = JointStateCodec(self._names)
-        _warm_up(self.config, side)
+        self._codec = JointStateCodec(joint_names(side.value))
+        # Loaded now (about a second from the on-disk cache), not in the first tick, where it
+        # would stall the loop and burst a second of samples.
+        warm_kernels(self.config, side)
         self._cpu = CpuClock()
         self._cs = Float64MultiArray()
         self._cs.layout.dim = [MultiArrayDimension(
@@ -172,7 +163,7 @@ class SideNode(Node):
         self.threads: list[NodeThread] = []
         loop = p['loop_rate']
         assert isinstance(loop, float)
-        if self._mode == 'sim':
+        if self._sim:
             self._state_pub = self.create_publisher(JointState, topic['joint_states'], qos)
             self._loop_ns = round(1e9 / loop)
             self.threads.append(NodeThread(self.context, self._loop, f'{side.value}-loop'))
@@ -181,8 +172,8 @@ class SideNode(Node):
             lead = p['driver_prediction_lead']
             assert isinstance(lead, float)
             self._lead_ns = round(lead * 1e9)
-            self._last_tau = np.zeros(2)
-            self._bad = 0
+            self._h_s = self._h_ns * 1e-9
+            self._refused_measurements = 0
             self._cmd_pub = self.create_publisher(Float64MultiArray, topic['command'], qos)
             self.create_subscription(JointState, topic['joint_states'], self._on_measured, qos,
                                      raw=True)
@@ -212,9 +203,8 @@ class SideNode(Node):
             events += [(t, False, d) for d, t in self._operator.drain()]
         if len(events) > 1:
             events.sort(key=lambda e: e[0])
-        sim = self._mode == 'sim'
         for t, remote, data in events:
-            if sim and t >= self._start.ns:
+            if self._sim and t >= self._start.ns:
                 self._catch_up(t)
                 late = self.stepper.t_ns - (t - self._start.ns)
                 if late > self._h_ns:
@@ -275,8 +265,7 @@ class SideNode(Node):
         self._after_sample()
 
     def _after_sample(self) -> None:
-        self._samples += 1
-        if self._samples % self._cs_every == 0:
+        if self._pubs.count % self._cs_every == 0:  # _pubs.mark ran for this sample
             st = self.stepper
             o = st.out
             theta, d = st.estimates
@@ -309,34 +298,32 @@ class SideNode(Node):
         now = self._now()
         self._take_inputs(now)
         try:
-            stamp, q, qd, _ = decode_joint_state(data)
-        except ValueError as exc:
-            self._bad += 1
+            stamp, q_raw, qd_raw, _ = decode_joint_state(data)
+            q, qd = vec2(q_raw, 'measured q'), vec2(qd_raw, 'measured qd')
+        except (ValueError, SampleError) as exc:
+            self._refused_measurements += 1
             log(self).error(f'measurement refused: {exc}', throttle_duration_sec=1.0)
             return
         if stamp < self._start.ns:
             return
         self._ticks.mark(now)
         st = self.stepper
-        x = np.array([q[0], q[1], qd[0], qd[1]])
-        k_target = self._due(stamp)
-        k_act = self._due(now + self._lead_ns)
-        if self._lead_ns >= 0 and k_act - k_target <= _MAX_PREDICTION_STEPS:
-            # Predict the arm to when this command will act (measurement age plus the expected
-            # command transit), integrating the arm model under the torque it holds meanwhile.
-            # A measurement older than that (a backlog after a stall) is used as it is.
-            if k_act > k_target:
-                st.arm.advance(x, self._last_tau, k_target, k_act - k_target, st.h_ns * 1e-9)
-            k_target = max(k_target, k_act)
-            self._max_chunk = max(self._max_chunk, k_act - self._due(stamp))
-        n = max(1, k_target - st.k)
-        try:
-            tau = st.control(x[:2], x[2:], n)
-        except SampleError as exc:
-            self._bad += 1
-            log(self).error(f'measurement refused: {exc}', throttle_duration_sec=1.0)
-            return
-        self._last_tau = tau
+        k_meas = self._due(stamp)
+        k_target = k_meas
+        if self._lead_ns >= 0:
+            k_act = self._due(now + self._lead_ns)
+            if k_act - k_meas <= _MAX_PREDICTION_STEPS:
+                # Predict the arm to when this command will act (measurement age plus the
+                # expected command transit), integrating the arm model under the torque it holds
+                # meanwhile. A measurement older than that (a backlog after a stall) is used as
+                # it is.
+                if k_act > k_meas:
+                    x = np.concatenate((q, qd))
+                    st.arm.advance(x, st.out[O_TAU:O_TAU + 2], k_meas, k_act - k_meas, self._h_s)
+                    q, qd = x[:2], x[2:]
+                    k_target = k_act
+                self._max_chunk = max(self._max_chunk, k_act - k_meas)
+        tau = st.control(q, qd, max(1, k_target - st.k))
         self._cmd.data = [float(tau[0]), float(tau[1])]
         self._cmd_pub.publish(self._cmd)
         self._pubs.mark(self._now())
@@ -351,6 +338,7 @@ class SideNode(Node):
             'step_rate_hz': self.stepper.k / wall if self.stepper.k else 0.0,
             'max_steps_per_tick': self._max_chunk, 'max_lag_ms': self._max_lag_ns * 1e-6,
             'late_inputs': self._late_inputs, 'max_input_lateness_ms': self._max_late_ns * 1e-6,
+            **({} if self._sim else {'refused_measurements': self._refused_measurements}),
             'ticks': self._ticks.to_dict(), 'published': self._pubs.to_dict(),
             'remote': self._link.to_dict(), 'cpu': self._cpu.to_dict(),
             'taken': {tap.topic: tap.count for tap in self._inbox.taps},
@@ -366,18 +354,10 @@ class SideNode(Node):
         path = self.get_parameter('stats_file').value
         write_stats(str(path), stats)
         self._inbox.destroy()
-        link = self._link.to_dict()
+        link = stats['remote']
+        assert isinstance(link, dict)
         print(f'[{self.side.value}] steps {self.stepper.k}, remote received {link["received"]}, '
               f'lost {link["lost"]}, reordered {link["reordered"]}', flush=True)
-
-
-def _warm_up(config: TeleopConfig, side: Side) -> None:
-    # Load the compiled kernels now (about a second from the on-disk cache) rather than in the
-    # first tick, where it would stall the loop and burst a second of samples.
-    scratch = SideStepper(config, side, builtin_operator=False)
-    scratch.receive(0, config.side(side.remote).q0, (0.0, 0.0))
-    scratch.advance(2)
-    scratch.control(config.side(side).q0, (0.0, 0.0), 1)
 
 
 def main(args: Sequence[str] | None = None, side: Side = Side.MASTER) -> int:

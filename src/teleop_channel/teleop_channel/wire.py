@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from rclpy.impl import rcutils_logger
 from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
@@ -35,6 +36,7 @@ __all__ = [
     'prefaulted',
     'ros_clock_ns',
     'summary',
+    'to_time',
     'write_stats',
 ]
 
@@ -68,6 +70,11 @@ class Log:
         else:
             self._logger.error(  # type: ignore[no-untyped-call]
                 msg, throttle_duration_sec=throttle_duration_sec)
+
+
+def to_time(t_ns: int) -> Time:
+    """builtin_interfaces/Time of a ROS time in ns."""
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
 
 def log(node: Node) -> Log:

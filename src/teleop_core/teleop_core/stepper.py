@@ -30,7 +30,7 @@ from teleop_core.controller import (
 )
 from teleop_core.validate import vec2
 
-__all__ = ['ArmStepper', 'SideStepper', 'side_advance', 'side_step']
+__all__ = ['ArmStepper', 'SideStepper', 'side_advance', 'side_step', 'warm_kernels']
 
 
 @njit
@@ -208,3 +208,16 @@ class ArmStepper:
         """Integrate ``n`` RK4 steps with the held torque."""
         self.arm.advance(self.x, self.tau, self.k, n, self.h_ns * 1e-9)
         self.k += n
+
+
+def warm_kernels(config: TeleopConfig, side: Side = Side.MASTER) -> None:
+    """Load the compiled kernels of both steppers (from the on-disk cache, or compile them).
+
+    Every path a node runs (receive, advance, driver-mode control, the stand-alone arm) is
+    exercised once on scratch steppers, so that the first real call does not stall a loop.
+    """
+    scratch = SideStepper(config, side, builtin_operator=False)
+    scratch.receive(0, config.side(side.remote).q0, (0.0, 0.0))
+    scratch.advance(2)
+    scratch.control(config.side(side).q0, (0.0, 0.0), 1)
+    ArmStepper(config, side).advance(1)
