@@ -16,7 +16,7 @@ import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,7 +31,9 @@ from teleop_core.runlog import (
     WRENCH_STAMPED,
     joint_names,
 )
-from teleop_core.sim import SideLog, SimResult
+
+if TYPE_CHECKING:  # the simulator loads numba; reading and writing bags does not need it
+    from teleop_core.sim import SideLog, SimResult
 
 __all__ = ['BagError', 'BagInfo', 'BagReadError', 'BagReader', 'McapScan', 'TopicSummary',
            'bag_qos', 'stamp_ns', 'write_sim_bag']

@@ -7,35 +7,17 @@ drawn by the same code.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
-import numpy as np
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt
 from matplotlib.figure import Figure
 
-__all__ = ['RunSignals', 'gain_study_figure', 'plot_gain_study', 'plot_run', 'run_figures']
+from teleop_core.signals import RunSignals
 
-
-@dataclass(frozen=True)
-class RunSignals:
-    """What the figures need from one run; times in s from the start of the run."""
-
-    title: str
-    label: str
-    t: np.ndarray
-    q_master: np.ndarray
-    q_slave: np.ndarray
-    tau_master: np.ndarray
-    tau_slave: np.ndarray
-    estimates_master: np.ndarray
-    """(N, 3): t, theta_hat, d_hat."""
-    estimates_slave: np.ndarray
-    operator: np.ndarray
-    """(N, 2): t, f_h* along x."""
+__all__ = ['gain_study_figure', 'plot_gain_study', 'plot_run', 'run_figures']
 
 
 def _save(fig: Figure, path: Path) -> Path:

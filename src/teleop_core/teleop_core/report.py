@@ -21,7 +21,6 @@ import numpy as np
 
 from teleop_core.bag import BagInfo, BagReader, BagReadError, stamp_ns
 from teleop_core.metrics import GainMetrics, GainMetricsAccumulator
-from teleop_core.plots import RunSignals
 from teleop_core.runlog import (
     CONTROLLER_STATE_FIELDS,
     CUSTOM_CERTIFIED,
@@ -30,7 +29,7 @@ from teleop_core.runlog import (
     CUSTOM_SOURCE,
     CUSTOM_START_NS,
 )
-from teleop_core.sim import run_title
+from teleop_core.signals import RunSignals, run_title
 
 __all__ = ['BagReport', 'DelayStats', 'Series', 'export_csv', 'scan_bag']
 

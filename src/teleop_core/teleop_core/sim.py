@@ -37,10 +37,10 @@ from teleop_core.controller import (
 )
 from teleop_core.delay import dl_due, dl_push
 from teleop_core.metrics import GainMetrics, gain_metrics
-from teleop_core.plots import RunSignals
+from teleop_core.signals import RunSignals, run_title
 from teleop_core.stepper import SideStepper
 
-__all__ = ['LOG_COLUMNS', 'SideLog', 'SimResult', 'run_title', 'simulate']
+__all__ = ['LOG_COLUMNS', 'SideLog', 'SimResult', 'simulate']
 
 LOG_COLUMNS = ('t', 'q1', 'q2', 'qd1', 'qd2', 'tau1', 'tau2', 'r1', 'r2', 'e1', 'e2',
                'theta_hat', 'd_hat', 'sigma_sq', 'saturated', 'operator_force')
@@ -151,15 +151,6 @@ class SimResult:
             estimates_master=np.column_stack([m.t, m['theta_hat'], m['d_hat']]),
             estimates_slave=np.column_stack([s.t, s['theta_hat'], s['d_hat']]),
             operator=np.column_stack([m.t, m['operator_force']]))
-
-
-def run_title(gains: str, k: float | None, a: float | None, t_m: float | None,
-              t_s: float | None, extra: str = '') -> str:
-    """Figure title naming the run's configuration."""
-    def num(x: float | None, unit: str = '') -> str:
-        return '?' if x is None else f'{x:g}{unit}'
-    return (f'gains {gains} (k={num(k)}, a={num(a)}), T_m={num(t_m, " s")}, '
-            f'T_s={num(t_s, " s")}' + (f', {extra}' if extra else ''))
 
 
 def _line(delay: float, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
