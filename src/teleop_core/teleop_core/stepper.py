@@ -18,7 +18,6 @@ from teleop_core._jit import njit
 from teleop_core.arm import FoldedArm, rk4_step
 from teleop_core.config import Side, TeleopConfig
 from teleop_core.controller import (
-    O_SIZE,
     O_TAU,
     S_D,
     S_Q,
@@ -78,7 +77,7 @@ class SideStepper:
         s[S_QD:S_QD + 2] = sc.qd0
         # History before t = 0: the remote side's initial state, at rest.
         s[S_QR:S_QR + 2] = config.side(self.side.remote).q0
-        self.out = np.zeros(O_SIZE)
+        self.out = self.controller.out  # one output vector, written by advance() and control()
 
     def set_external_force(self, fx: float, fy: float) -> None:
         """Task-space force on the end effector on top of the configured constant one.
@@ -147,13 +146,10 @@ class SideStepper:
         """
         if n < 1:
             raise ValueError(f'n must be >= 1, got {n}')
-        s = self.state
-        s[S_Q:S_Q + 2] = vec2(q, 'measured q')
-        s[S_QD:S_QD + 2] = vec2(qd, 'measured qd')
-        side_control(self.controller.vector, self.controller.centers, s, self.t,
-                     n * self.h_ns * 1e-9, self.out)
+        tau = self.controller.update(vec2(q, 'measured q'), vec2(qd, 'measured qd'), self.t,
+                                     n * self.h_ns * 1e-9)
         self.k += n
-        return self.torque
+        return tau
 
     def advance(self, n: int) -> None:
         """Advance ``n`` steps with the current remote sample held."""
