@@ -60,14 +60,10 @@ from teleop_core.metrics import GainMetrics
 from teleop_core.report import scan_bag
 from teleop_core.runlog import (
     CUSTOM_CERTIFICATE,
-    CUSTOM_CERTIFIED,
-    CUSTOM_CONFIG,
     CUSTOM_DDS_PROFILE,
-    CUSTOM_DURATION,
-    CUSTOM_GAINS,
-    CUSTOM_SOURCE,
     CUSTOM_WARNING,
     RUN_TOPICS,
+    run_metadata,
 )
 from teleop_core.sim import simulate
 from teleop_core.stalls import StallMonitor, classify_late
@@ -167,15 +163,11 @@ def run_custom_data(config: TeleopConfig, config_path: str | Path, gate: Gate,
     The run configuration, the gate's verdict (and the warning of a forced run), the Fast DDS
     profile and which tool started the run; ``teleop-report`` reads them back.
     """
-    custom = [f'{CUSTOM_GAINS}={config.gains}',
-              f'{CUSTOM_CONFIG}={Path(config_path).resolve()}',
-              f'{CUSTOM_CERTIFIED}={str(gate.certified).lower()}',
-              f'{CUSTOM_CERTIFICATE}={gate.message}', f'{CUSTOM_SOURCE}={source}',
-              f'teleop.k={config.controller.k:g}', f'teleop.a={config.controller.a:g}',
-              f'teleop.forward_delay={config.forward_delay:g}',
-              f'teleop.backward_delay={config.backward_delay:g}',
-              f'{CUSTOM_DURATION}={config.duration:g}',
-              f'{CUSTOM_DDS_PROFILE}={profile or "none"}']
+    meta = run_metadata(config, config_path=str(Path(config_path).resolve()),
+                        certified=str(gate.certified).lower(), source=source)
+    meta[CUSTOM_CERTIFICATE] = gate.message
+    meta[CUSTOM_DDS_PROFILE] = str(profile or 'none')
+    custom = [f'{key}={value}' for key, value in meta.items()]
     if not gate.certified:
         custom.append(f'{CUSTOM_WARNING}={forced_warning(gate)}')
     return custom

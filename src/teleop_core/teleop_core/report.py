@@ -23,9 +23,13 @@ from teleop_core.bag import BagInfo, BagReader, BagReadError, stamp_ns
 from teleop_core.metrics import GainMetrics, GainMetricsAccumulator
 from teleop_core.runlog import (
     CONTROLLER_STATE_FIELDS,
+    CUSTOM_A,
+    CUSTOM_BACKWARD_DELAY,
     CUSTOM_CERTIFIED,
     CUSTOM_DURATION,
+    CUSTOM_FORWARD_DELAY,
     CUSTOM_GAINS,
+    CUSTOM_K,
     CUSTOM_SOURCE,
     CUSTOM_START_NS,
 )
@@ -120,8 +124,8 @@ class BagReport:
                 return float(c[key])
             except (KeyError, ValueError):
                 return None
-        t_m = num('teleop.forward_delay')
-        t_s = num('teleop.backward_delay')
+        t_m = num(CUSTOM_FORWARD_DELAY)
+        t_s = num(CUSTOM_BACKWARD_DELAY)
         if t_m is None and self.delays['to_slave'].median_ms is not None:
             t_m = round(self.delays['to_slave'].median_ms * 1e-3, 4)
         if t_s is None and self.delays['to_master'].median_ms is not None:
@@ -129,7 +133,7 @@ class BagReport:
         extra = [c.get(CUSTOM_SOURCE, 'recorded run')]
         if CUSTOM_CERTIFIED in c:
             extra.append(f'certified: {c[CUSTOM_CERTIFIED]}')
-        return run_title(c.get(CUSTOM_GAINS, '?'), num('teleop.k'), num('teleop.a'), t_m, t_s,
+        return run_title(c.get(CUSTOM_GAINS, '?'), num(CUSTOM_K), num(CUSTOM_A), t_m, t_s,
                          ', '.join(extra))
 
     def signals(self) -> RunSignals:

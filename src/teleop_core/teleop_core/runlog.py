@@ -7,15 +7,24 @@ Every name here is relative (the default root namespace gives ``/master/joint_st
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from teleop_core.config import TeleopConfig
+
 __all__ = [
     'CONTROLLER_STATE_FIELDS',
     'CONTROLLER_STATE_RATE',
+    'CUSTOM_A',
+    'CUSTOM_BACKWARD_DELAY',
     'CUSTOM_CERTIFICATE',
     'CUSTOM_CERTIFIED',
     'CUSTOM_CONFIG',
     'CUSTOM_DDS_PROFILE',
     'CUSTOM_DURATION',
+    'CUSTOM_FORWARD_DELAY',
     'CUSTOM_GAINS',
+    'CUSTOM_K',
     'CUSTOM_SOURCE',
     'CUSTOM_START_NS',
     'CUSTOM_WARNING',
@@ -25,6 +34,7 @@ __all__ = [
     'RUN_TOPICS',
     'WRENCH_STAMPED',
     'joint_names',
+    'run_metadata',
 ]
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
@@ -63,6 +73,25 @@ CUSTOM_SOURCE = 'teleop.source'
 CUSTOM_START_NS = 'teleop.start_ns'
 """Stamp of the scenario start t = 0, ns; with CUSTOM_DURATION it bounds the metrics window."""
 CUSTOM_DURATION = 'teleop.duration'
+CUSTOM_K = 'teleop.k'
+CUSTOM_A = 'teleop.a'
+CUSTOM_FORWARD_DELAY = 'teleop.forward_delay'
+CUSTOM_BACKWARD_DELAY = 'teleop.backward_delay'
+
+
+def run_metadata(config: TeleopConfig, *, config_path: str, certified: str,
+                 source: str) -> dict[str, str]:
+    """The run configuration as bag ``custom_data``: the keys every bag carries.
+
+    The launchers add the certificate, the Fast DDS profile and a forced run's warning; the
+    recorder adds ``CUSTOM_START_NS`` when it closes the bag.
+    """
+    return {CUSTOM_GAINS: config.gains, CUSTOM_CONFIG: config_path,
+            CUSTOM_CERTIFIED: certified, CUSTOM_SOURCE: source,
+            CUSTOM_K: f'{config.controller.k:g}', CUSTOM_A: f'{config.controller.a:g}',
+            CUSTOM_FORWARD_DELAY: f'{config.forward_delay:g}',
+            CUSTOM_BACKWARD_DELAY: f'{config.backward_delay:g}',
+            CUSTOM_DURATION: f'{config.duration:g}'}
 
 
 def joint_names(side: str) -> list[str]:

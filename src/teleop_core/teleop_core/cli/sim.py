@@ -102,20 +102,11 @@ def _summary(config: TeleopConfig) -> dict[str, Any]:
 
 def sim_bag_metadata(config: TeleopConfig) -> dict[str, str]:
     """Custom metadata of an offline run's bag (the recorder stores the same keys)."""
-    from teleop_core.runlog import (
-        CUSTOM_CERTIFIED,
-        CUSTOM_CONFIG,
-        CUSTOM_DURATION,
-        CUSTOM_GAINS,
-        CUSTOM_SOURCE,
-        CUSTOM_START_NS,
-    )
-    return {CUSTOM_GAINS: config.gains, CUSTOM_CONFIG: str(config.source),
-            CUSTOM_START_NS: '0', CUSTOM_DURATION: f'{config.duration:g}',
-            CUSTOM_CERTIFIED: 'not checked (offline run)', CUSTOM_SOURCE: 'teleop-sim',
-            'teleop.k': f'{config.controller.k:g}', 'teleop.a': f'{config.controller.a:g}',
-            'teleop.forward_delay': f'{config.forward_delay:g}',
-            'teleop.backward_delay': f'{config.backward_delay:g}'}
+    from teleop_core.runlog import CUSTOM_START_NS, run_metadata
+    meta = run_metadata(config, config_path=str(config.source),
+                        certified='not checked (offline run)', source='teleop-sim')
+    meta[CUSTOM_START_NS] = '0'
+    return meta
 
 
 def _fmt(x: float | None, spec: str, unit: str = '') -> str:
