@@ -174,8 +174,7 @@ def driver_sweep(duration: float, domain: int, extra: list[str],
         for latency in (0.0, 0.001):
             rep = run(duration, gains, 'driver', latency, domain=domain, extra=extra)
             m = rep['metrics']
-            settled = m['settling_time'] is not None
-            stable = settled
+            stable = m['settling_time'] is not None
             print(f'{gains:9s} {latency * 1e3:10.1f} {m["mean_abs_e1"]:9.4f} '
                   f'{m["rms_tau_m1"]:8.2f} {m["peak_tau_m1"]:6.1f} {m["settling_time"]!s:>7s}'
                   f"  {'stable' if stable else 'NOT stable'}", flush=True)

@@ -407,7 +407,8 @@ def _host_stalls(monitor: StallMonitor, stats: dict[str, Any], config: TeleopCon
     """
     end_ns = start_ns + round(config.duration * 1e9)
     out: dict[str, Any] = monitor.summary()
-    out['intervals_ns'] = [list(iv) for iv in monitor.stalls[:10_000]]
+    stalls = monitor.stalls  # merged and sorted on every access: once here
+    out['intervals_ns'] = [list(iv) for iv in stalls[:10_000]]
     per_cpu = ', '.join(f"CPU {c} {v['count']}" for c, v in out['per_cpu'].items())
     print(f"host stalls during the run: {out['count']} over {out['threshold_ms']:g} ms "
           f"({per_cpu}), longest {out['max_ms']:.1f} ms, some CPU stalled for "
@@ -420,7 +421,7 @@ def _host_stalls(monitor: StallMonitor, stats: dict[str, Any], config: TeleopCon
         late = [(stamp + delay_ns, stamp + delay_ns + round(err_ms * 1e6))
                 for stamp, err_ms in remote.get('late', [])]
         inside = [m for m in late if start_ns <= m[0] <= end_ns]
-        got = classify_late(inside, monitor.stalls)
+        got = classify_late(inside, stalls)
         remote['late_in_run'] = got.late
         remote['late_after_run'] = len(late) - len(inside)
         remote['late_during_host_stalls'] = got.during_stalls

@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -407,8 +406,3 @@ class BagReader:
 def stamp_ns(msg: Any) -> int:
     """Header stamp of a stamped message, ns."""
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
-def finite_or_none(x: float) -> float | None:
-    """``x`` if finite, else None (for JSON)."""
-    return x if math.isfinite(x) else None

@@ -52,10 +52,9 @@ class GainMetricsAccumulator:
         self._sum_e = np.zeros(2)
         self._sum_tau2 = 0.0
         self._peak_tau = 0.0
-        self._t_first: float | None = None
         self._t_last = -np.inf
-        self._ever_above = False
-        self._settle: float | None = None     # time of the first sample after the last excursion
+        # Time of the first sample after the last excursion (the first sample if none yet).
+        self._settle: float | None = None
         self._settle_pending = False          # the last excursion was the last sample so far
         self._max_after = np.zeros(2)
 
@@ -76,8 +75,8 @@ class GainMetricsAccumulator:
             raise SampleError('metrics inputs must be finite')
         if tt[0] <= self._t_last or np.any(np.diff(tt) <= 0):
             raise SampleError('sample times must be strictly increasing across updates')
-        if self._t_first is None:
-            self._t_first = float(tt[0])
+        if self.n == 0:
+            self._settle = float(tt[0])
         e = np.abs(qm - qs)
         self.n += n
         self._sum_e += e.sum(axis=0)
@@ -87,7 +86,6 @@ class GainMetricsAccumulator:
             self._settle, self._settle_pending = float(tt[0]), False
         above = np.flatnonzero(e[:, 0] >= self.threshold)
         if above.size:
-            self._ever_above = True
             last = int(above[-1])
             if last == n - 1:
                 self._settle_pending = True
@@ -106,12 +104,7 @@ class GainMetricsAccumulator:
         """
         if self.n < 2:
             raise SampleError(f'need at least 2 samples to compute metrics, got {self.n}')
-        if self._settle_pending:
-            settle = None
-        elif not self._ever_above:
-            settle = self._t_first
-        else:
-            settle = self._settle
+        settle = None if self._settle_pending else self._settle
         return GainMetrics(
             mean_abs_e1=float(self._sum_e[0] / self.n),
             mean_abs_e2=float(self._sum_e[1] / self.n),

@@ -39,6 +39,8 @@ __all__ = ['BagReport', 'DelayStats', 'Series', 'export_csv', 'scan_bag']
 
 SIDES = ('master', 'slave')
 _CHUNK = 4096
+_SAT, _THETA, _D_HAT = (CONTROLLER_STATE_FIELDS.index(f) for f in ('saturated', 'theta_hat',
+                                                                 'd_hat'))
 
 
 class _Histogram:
@@ -308,13 +310,12 @@ class _Scanner:
 
     def controller_state(self, side: str, msg: Any) -> None:
         data = msg.data
-        self.sat[side][0] += int(data[CONTROLLER_STATE_FIELDS.index('saturated')] > 0.5)
+        self.sat[side][0] += int(data[_SAT] > 0.5)
         self.sat[side][1] += 1
         if (self.series is not None and (self.sat[side][1] - 1) % self.ctrl_stride == 0
                 and self._in_window_s(float(data[0]))):
             self.series.estimates[side].append(
-                (float(data[0]), float(data[CONTROLLER_STATE_FIELDS.index('theta_hat')]),
-                 float(data[CONTROLLER_STATE_FIELDS.index('d_hat')])))
+                (float(data[0]), float(data[_THETA]), float(data[_D_HAT])))
 
     def operator_force(self, msg: Any) -> None:
         t0 = self.pairing.t0
