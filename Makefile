@@ -3,7 +3,8 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-PACKAGES := src/teleop_core src/teleop_lmi src/teleop_master src/teleop_slave src/teleop_channel
+# The packages are the directories under src/ with a package.xml (no list to keep in step).
+PACKAGES := $(patsubst %/package.xml,%,$(wildcard src/*/package.xml))
 OUT ?= results/default
 
 .PHONY: run test lint bench clean-venv

@@ -71,8 +71,8 @@ def _cpu_seconds(pid: int) -> float:
 def _name(cmd: str) -> str:
     module = cmd.split(' -m ', 1)[1].split(maxsplit=1)[0] if ' -m ' in cmd else cmd
     return {'teleop_master.master': 'master', 'teleop_slave.slave': 'slave',
-            'teleop_channel.channel_node': 'channel', 'teleop_channel.recorder': 'recorder',
-            'teleop_master.operator': 'operator', 'teleop_master.arm_sim': 'master_arm',
+            'teleop_channel.channel_node': 'channel', 'teleop_recorder.recorder': 'recorder',
+            'teleop_master.operator_node': 'operator', 'teleop_master.arm_sim': 'master_arm',
             'teleop_slave.arm_sim': 'slave_arm'}.get(module, module)
 
 
@@ -81,7 +81,7 @@ def run(duration: float, gains: str | None, arm: str, latency: float, *, domain:
     """One launcher run; returns the run report plus the steady-state CPU shares."""
     tmp = Path(tempfile.mkdtemp(prefix='bench-ros-'))
     bag = tmp / 'bag'
-    argv = [sys.executable, '-m', 'teleop_channel.launcher', '--config', str(config),
+    argv = [sys.executable, '-m', 'teleop_bringup.launcher', '--config', str(config),
             '--duration', str(duration), '--bag', str(bag), '--domain-id', str(domain),
             '--arm', arm, '--arm-latency', str(latency), '--compare', *extra]
     if gains:

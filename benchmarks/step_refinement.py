@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 
 from teleop_core.config import load_config
-from teleop_core.params import GAIN_PRESETS
+from teleop_core.schema import GAIN_PRESETS
 from teleop_core.sim import simulate
 
 

@@ -2,7 +2,7 @@
 <!--
   Fast DDS profile of the teleop nodes (Fast DDS 2.x, as in ROS 2 Jazzy; tags are camelCase).
 
-  teleop-launch and launch/teleop.launch.py pass it to every node as
+  teleop-launch and src/teleop_bringup/launch/teleop.launch.py pass it to every node as
   FASTRTPS_DEFAULT_PROFILES_FILE; with `ros2 run`, export that variable yourself:
       export FASTRTPS_DEFAULT_PROFILES_FILE=$PWD/config/fastdds.xml
 

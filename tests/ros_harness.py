@@ -27,18 +27,18 @@ from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.utilities import try_shutdown
 
+from teleop_bringup.workspace import package_dirs
 from teleop_core.config import load_config
 from teleop_core.stepper import warm_kernels as _warm
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIG = REPO / 'config' / 'teleop.yaml'
-PACKAGES = ('teleop_core', 'teleop_lmi', 'teleop_master', 'teleop_slave', 'teleop_channel')
 
 
 def child_env(domain_id: int) -> dict[str, str]:
     """Environment of a node process: this worktree's packages first, an isolated domain."""
     env = dict(os.environ)
-    paths = [str(REPO / 'src' / p) for p in PACKAGES]
+    paths = [str(p) for p in package_dirs(REPO / 'src')]
     env['PYTHONPATH'] = os.pathsep.join([*paths, env.get('PYTHONPATH', '')])
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -224,8 +224,8 @@ def probe(domain_id: int) -> Iterator[Probe]:
 
 
 def launcher_argv(*args: str) -> list[str]:
-    """``python -m teleop_channel.launcher ...`` (what the ``teleop-launch`` script runs)."""
-    return [sys.executable, '-m', 'teleop_channel.launcher', *args]
+    """``python -m teleop_bringup.launcher ...`` (what the ``teleop-launch`` script runs)."""
+    return [sys.executable, '-m', 'teleop_bringup.launcher', *args]
 
 
 def children_of(pid: int) -> list[int]:

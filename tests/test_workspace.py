@@ -9,8 +9,10 @@ from pathlib import Path
 
 import pytest
 
+from teleop_bringup.workspace import package_dirs
+
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ['teleop_core', 'teleop_master', 'teleop_slave', 'teleop_channel', 'teleop_lmi']
+PACKAGES = [p.name for p in package_dirs(ROOT / 'src')]
 
 
 @pytest.mark.parametrize('pkg', PACKAGES)
@@ -61,7 +63,7 @@ def test_launch_file_starts_executables_the_packages_install() -> None:
     """
     import importlib
 
-    tree = ast.parse((ROOT / 'launch' / 'teleop.launch.py').read_text())
+    tree = ast.parse((ROOT / 'src' / 'teleop_bringup' / 'launch' / 'teleop.launch.py').read_text())
     nodes = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Call) and getattr(node.func, 'id', None) == 'Node':
@@ -75,3 +77,62 @@ def test_launch_file_starts_executables_the_packages_install() -> None:
         for target in _console_scripts(pkg).values():
             module, _, func = target.partition(':')
             assert callable(getattr(importlib.import_module(module), func)), target
+
+
+def _imported_workspace_packages(pkg: str) -> set[str]:
+    """Workspace packages that the modules of ``pkg`` import (any import statement)."""
+    names: set[str] = set()
+    base = ROOT / 'src' / pkg
+    for path in [*(base / pkg).rglob('*.py'), *(base / 'launch').glob('*.py')]:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names |= {a.name.split('.')[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.split('.')[0])
+    return (names & set(PACKAGES)) - {pkg}
+
+
+def _declared_depends(pkg: str) -> set[str]:
+    root = ET.parse(ROOT / 'src' / pkg / 'package.xml').getroot()
+    return {e.text or '' for e in root if e.tag in ('depend', 'exec_depend')} & set(PACKAGES)
+
+
+@pytest.mark.parametrize('pkg', PACKAGES)
+def test_imports_follow_the_declared_dependencies(pkg: str) -> None:
+    """A package imports only workspace packages its package.xml declares."""
+    undeclared = _imported_workspace_packages(pkg) - _declared_depends(pkg)
+    assert not undeclared, f'{pkg} imports {sorted(undeclared)} without declaring them'
+
+
+def test_dependencies_point_one_way() -> None:
+    """The declared dependencies between the workspace's packages have no cycle."""
+    graph = {pkg: _declared_depends(pkg) for pkg in PACKAGES}
+    done: set[str] = set()
+
+    def visit(pkg: str, path: tuple[str, ...]) -> None:
+        assert pkg not in path, f"dependency cycle: {' -> '.join((*path, pkg))}"
+        if pkg in done:
+            return
+        for dep in graph[pkg]:
+            visit(dep, (*path, pkg))
+        done.add(pkg)
+
+    for pkg in PACKAGES:
+        visit(pkg, ())
+
+
+def test_package_list_is_read_from_package_xml(tmp_path: Path) -> None:
+    """The package list is read from src/*/package.xml, so a new package joins every check."""
+    for name in ('pkg_a', 'pkg_b'):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / 'package.xml').write_text('<package/>')
+    assert [p.name for p in package_dirs(tmp_path)] == ['pkg_a', 'pkg_b']
+
+
+@pytest.mark.parametrize('pkg', PACKAGES)
+def test_every_entry_point_module_runs_as_main(pkg: str) -> None:
+    """The launcher and the test harness start nodes as ``python -m <module>``: it must run main."""
+    for target in _console_scripts(pkg).values():
+        module = target.partition(':')[0]
+        path = ROOT / 'src' / pkg / (module.replace('.', '/') + '.py')
+        assert "if __name__ == '__main__':" in path.read_text(), module

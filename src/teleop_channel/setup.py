@@ -17,13 +17,11 @@ setup(
     zip_safe=False,
     maintainer='teleop maintainers',
     maintainer_email='teleop@example.org',
-    description='Delayed channel and recorder of the bilateral teleoperator.',
+    description='The delay channel between master and slave.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'channel = teleop_channel.channel_node:main',
-            'recorder = teleop_channel.recorder:main',
-            'teleop-launch = teleop_channel.launcher:main',
         ],
     },
 )

@@ -3,7 +3,7 @@
 <package format="3">
   <name>teleop_core</name>
   <version>0.1.0</version>
-  <description>Pure teleoperation core: arm models, adaptive RBF controller, delay line, side stepper, configuration, metrics and the offline simulator teleop-sim. Never imports rclpy.</description>
+  <description>Pure core of the bilateral teleoperator (no rclpy): schema and config, arm, controller, delay line, offline simulator, metrics, bags, figures.</description>
   <maintainer email="teleop@example.org">teleop maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>python3-numpy</exec_depend>
@@ -12,6 +12,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-rosbags</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

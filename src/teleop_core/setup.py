@@ -1,6 +1,4 @@
-"""ament_python package teleop_core: the pure teleoperation core and the offline simulator."""
-
-from glob import glob
+"""ament_python package teleop_core."""
 
 from setuptools import find_packages, setup
 
@@ -14,13 +12,12 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=False,
     maintainer='teleop maintainers',
     maintainer_email='teleop@example.org',
-    description='Pure teleoperation core and the offline closed-loop simulator teleop-sim.',
+    description='Pure core of the bilateral teleoperator (no rclpy).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -3,11 +3,12 @@
 <package format="3">
   <name>teleop_lmi</name>
   <version>0.1.0</version>
-  <description>Offline delay certificate for the teleoperation loop: the paper's LMI, a sound decay-rate LMI and the exact spectrum.</description>
+  <description>Offline delay certificate of the teleoperation loop: sound decay-rate LMI, exact spectrum, the paper LMI for comparison.</description>
   <maintainer email="teleop@example.org">teleop maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>teleop_core</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-cvxpy</exec_depend>
   <test_depend>python3-pytest</test_depend>
 

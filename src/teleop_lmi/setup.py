@@ -17,7 +17,7 @@ setup(
     zip_safe=False,
     maintainer='teleop maintainers',
     maintainer_email='teleop@example.org',
-    description='Offline delay certificate for the teleoperation loop.',
+    description='Offline delay certificate of the teleoperation loop.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

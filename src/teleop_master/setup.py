@@ -17,12 +17,12 @@ setup(
     zip_safe=False,
     maintainer='teleop maintainers',
     maintainer_email='teleop@example.org',
-    description='Master side nodes of the bilateral teleoperator.',
+    description='Master site of the bilateral teleoperator.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'master = teleop_master.master:main',
-            'operator = teleop_master.operator:main',
+            'operator = teleop_master.operator_node:main',
             'arm_sim = teleop_master.arm_sim:main',
         ],
     },

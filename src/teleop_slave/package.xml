@@ -3,11 +3,11 @@
 <package format="3">
   <name>teleop_slave</name>
   <version>0.1.0</version>
-  <description>Slave side of the bilateral teleoperator: the side node and a stand-alone simulated arm.</description>
+  <description>Slave site of the bilateral teleoperator: the slave side node and the simulated slave arm.</description>
   <maintainer email="teleop@example.org">teleop maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>teleop_core</exec_depend>
-  <exec_depend>teleop_channel</exec_depend>
+  <exec_depend>teleop_runtime</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -17,7 +17,7 @@ setup(
     zip_safe=False,
     maintainer='teleop maintainers',
     maintainer_email='teleop@example.org',
-    description='Slave side nodes of the bilateral teleoperator.',
+    description='Slave site of the bilateral teleoperator.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

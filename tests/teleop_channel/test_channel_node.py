@@ -14,8 +14,8 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from teleop_channel.cdr import JointStateCodec, decode_joint_state
 from teleop_channel.channel_node import delivery_pins
+from teleop_runtime.cdr import JointStateCodec, decode_joint_state
 from tests.ros_harness import Proc, node_argv, probe, processes
 
 pytestmark = pytest.mark.ros
@@ -105,7 +105,7 @@ def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) 
 
 def test_two_domains_never_see_each_other(tmp_path: Path) -> None:
     """An operator node on one ROS_DOMAIN_ID is invisible from another."""
-    operator = Proc('operator', node_argv('teleop_master.operator', 'start_time_ns:=0'),
+    operator = Proc('operator', node_argv('teleop_master.operator_node', 'start_time_ns:=0'),
                     tmp_path / 'op.log')
     with probe(46) as same, probe(47) as other, processes([operator], 46):
         seen = same.subscribe('/master/operator_force', WrenchStamped)

@@ -14,8 +14,8 @@ from teleop_core.bag import BagError, BagReader, stamp_ns, write_sim_bag
 from teleop_core.config import TeleopConfig
 from teleop_core.plots import gain_study_figure, run_figures
 from teleop_core.report import export_csv, scan_bag
-from teleop_core.runlog import CONTROLLER_STATE_FIELDS, RUN_TOPICS
 from teleop_core.sim import SimResult, simulate
+from teleop_core.topics import CONTROLLER_STATE_FIELDS, RUN_TOPICS
 
 
 @pytest.fixture(scope='module')

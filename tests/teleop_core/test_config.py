@@ -17,7 +17,7 @@ from teleop_core.config import (
     parse_override,
 )
 from teleop_core.errors import ConfigError
-from teleop_core.params import SCHEMA
+from teleop_core.schema import SCHEMA
 
 from ..conftest import DEFAULT_CONFIG
 

@@ -12,9 +12,9 @@ from teleop_core.config import TeleopConfig, load_config
 from teleop_core.errors import ConfigError
 from teleop_lmi import Certificate, certify, max_delay, sweep
 from teleop_lmi.cli import main
+from teleop_lmi.decay_lmi import DecayLmi
 from teleop_lmi.errors import LmiInputError
-from teleop_lmi.linear import linear_loop
-from teleop_lmi.sound import DecayLmi
+from teleop_lmi.linear_loop import linear_loop
 
 
 def _at(config: TeleopConfig, delay: float) -> TeleopConfig:

@@ -11,7 +11,7 @@ from scipy.special import lambertw
 
 from teleop_core.config import TeleopConfig
 from teleop_lmi.errors import LmiInputError
-from teleop_lmi.linear import linear_loop
+from teleop_lmi.linear_loop import linear_loop
 from teleop_lmi.spectrum import chebyshev, loop_gain, newton_root, rightmost_roots
 
 

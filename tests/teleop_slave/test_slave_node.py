@@ -13,8 +13,8 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from teleop_channel.cdr import JointStateCodec
-from teleop_core.runlog import CONTROLLER_STATE_FIELDS
+from teleop_core.topics import CONTROLLER_STATE_FIELDS
+from teleop_runtime.cdr import JointStateCodec
 from tests.ros_harness import Proc, node_argv, probe, processes
 
 pytestmark = pytest.mark.ros

@@ -1,1 +1,1 @@
-"""Delayed channel and recorder of the bilateral teleoperator."""
+"""The delay channel between the master and the slave site."""

@@ -10,7 +10,7 @@ changes.
 
 Delivery runs in a dedicated thread sleeping to the due time of the head sample, not in an
 executor timer, so its accuracy is the thread wake-up latency (tens of microseconds), not the
-timer period. The same thread takes the input samples (:mod:`teleop_channel.inbox`) each time it
+timer period. The same thread takes the input samples (:mod:`teleop_runtime.inbox`) each time it
 wakes, and at least every ``input_poll_period``, so the inputs cost no executor wake-up of their
 own; a sample is taken well before it is due as long as the delays exceed that period plus the
 sender's publication latency. The delays change at run time only through a parameter update
@@ -31,22 +31,16 @@ from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from sensor_msgs.msg import JointState
 
-from teleop_channel.inbox import Inbox
-from teleop_channel.node_params import channel_params
-from teleop_channel.ros_params import declare_node_params, declare_scenario, validate_updates
-from teleop_channel.runner import NodeThread, run_node
-from teleop_channel.wire import (
-    CpuClock,
-    header_stamp_ns,
-    listed,
-    log,
-    make_qos,
-    prefaulted,
-    ros_clock_ns,
-    summary,
-    write_stats,
-)
-from teleop_core.params import SCHEMA
+from teleop_core.schema import SCHEMA
+from teleop_runtime.cdr import header_stamp_ns
+from teleop_runtime.clock import ros_clock_ns
+from teleop_runtime.inbox import Inbox
+from teleop_runtime.node_log import log
+from teleop_runtime.node_schema import channel_params
+from teleop_runtime.parameters import declare_node_params, declare_scenario, validate_updates
+from teleop_runtime.qos import make_qos
+from teleop_runtime.run_stats import CpuClock, listed, prefaulted, summary, write_stats
+from teleop_runtime.runner import NodeThread, run_node
 
 __all__ = ['DELAY_PARAMS', 'ChannelNode', 'RawDelayQueue', 'delivery_pins', 'main']
 

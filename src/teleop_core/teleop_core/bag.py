@@ -1,7 +1,7 @@
 """rosbag2 bags of a run, written and read with ``rosbags`` (no rclpy, no ros2 bag).
 
 * :func:`write_sim_bag` stores an offline run with the same topics, types and stamps as a
-  distributed run (:data:`teleop_core.runlog.RUN_TOPICS`): each side's ``joint_states`` at the
+  distributed run (:data:`teleop_core.topics.RUN_TOPICS`): each side's ``joint_states`` at the
   publish rate, the other side's sample on ``remote_state`` at stamp + T (the bag time is the
   delivery time, as a recorder next to the receiver sees it), ``controller_state`` at 50 Hz and
   the operator force at 100 Hz. Stamps count from t = 0 of the scenario.
@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from teleop_core.errors import TeleopError
-from teleop_core.runlog import (
+from teleop_core.topics import (
     CONTROLLER_STATE_FIELDS,
     CONTROLLER_STATE_RATE,
     FLOAT64_ARRAY,

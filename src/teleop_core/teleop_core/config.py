@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from teleop_core.errors import ConfigError
-from teleop_core.params import GAIN_PRESETS, SCHEMA, ParamValue, spec_for
+from teleop_core.schema import GAIN_PRESETS, SCHEMA, ParamValue, spec_for
 
 __all__ = [
     'ArmParams',

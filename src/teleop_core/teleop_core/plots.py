@@ -15,7 +15,7 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt
 from matplotlib.figure import Figure
 
-from teleop_core.signals import RunSignals
+from teleop_core.run_signals import RunSignals
 
 __all__ = ['gain_study_figure', 'plot_gain_study', 'plot_run', 'run_figures']
 

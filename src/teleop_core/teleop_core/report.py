@@ -1,7 +1,7 @@
 """Metrics, series and CSV exports computed from a recorded bag alone, in one streaming pass.
 
 Works on bags of distributed runs (the recorder) and of offline runs (``teleop-sim --bag``): both
-hold the topics of :data:`teleop_core.runlog.RUN_TOPICS`. Memory does not grow with the bag's
+hold the topics of :data:`teleop_core.topics.RUN_TOPICS`. Memory does not grow with the bag's
 length: metrics are running sums, delays go into a sparse 1-us histogram, joint states of the two
 sides are paired by stamp with a bounded look-behind, and plot series are decimated to a fixed
 number of points chosen from the message counts before reading.
@@ -21,7 +21,8 @@ import numpy as np
 
 from teleop_core.bag import BagInfo, BagReader, BagReadError, stamp_ns
 from teleop_core.metrics import GainMetrics, GainMetricsAccumulator
-from teleop_core.runlog import (
+from teleop_core.run_signals import RunSignals, run_title
+from teleop_core.topics import (
     CONTROLLER_STATE_FIELDS,
     CUSTOM_A,
     CUSTOM_BACKWARD_DELAY,
@@ -33,7 +34,6 @@ from teleop_core.runlog import (
     CUSTOM_SOURCE,
     CUSTOM_START_NS,
 )
-from teleop_core.signals import RunSignals, run_title
 
 __all__ = ['BagReport', 'DelayStats', 'Series', 'export_csv', 'scan_bag']
 

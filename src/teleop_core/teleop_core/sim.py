@@ -37,7 +37,7 @@ from teleop_core.controller import (
 )
 from teleop_core.delay import dl_due, dl_push
 from teleop_core.metrics import GainMetrics, gain_metrics
-from teleop_core.signals import RunSignals, run_title
+from teleop_core.run_signals import RunSignals, run_title
 from teleop_core.stepper import SideStepper
 
 __all__ = ['LOG_COLUMNS', 'SideLog', 'SimResult', 'simulate']

@@ -1,10 +1,10 @@
 """The delay certificate: the rule of issue 3, the sweep and the largest certified delay.
 
 Certification rule (stability.md, section 6): the configured delays (T_m, T_s) are certified when
-the sound LMI (:mod:`teleop_lmi.sound`) proves a decay rate of at least ``min_decay_rate`` for
-the nominal linear loop (:mod:`teleop_lmi.linear`) and the certificate passes the numpy
+the sound LMI (:mod:`teleop_lmi.decay_lmi`) proves a decay rate of at least ``min_decay_rate`` for
+the nominal linear loop (:mod:`teleop_lmi.linear_loop`) and the certificate passes the numpy
 re-verification. The exact decay rate (:mod:`teleop_lmi.spectrum`) is reported next to it and
-bounds it from above. The paper's condition (:mod:`teleop_lmi.paper`) certifies nothing.
+bounds it from above. The paper's condition (:mod:`teleop_lmi.paper_lmi`) certifies nothing.
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ import numpy as np
 from scipy import optimize
 
 from teleop_core.config import TeleopConfig
+from teleop_lmi.decay_lmi import DecayLmi, LmiResult
 from teleop_lmi.errors import LmiInputError, SpectrumError
-from teleop_lmi.linear import LinearLoop, linear_loop
-from teleop_lmi.paper import PaperResult, paper_condition
-from teleop_lmi.sound import DecayLmi, LmiResult
+from teleop_lmi.linear_loop import LinearLoop, linear_loop
+from teleop_lmi.paper_lmi import PaperResult, paper_condition
 from teleop_lmi.spectrum import loop_gain, rightmost_roots
 
 __all__ = [

@@ -22,7 +22,7 @@ from teleop_core.config import TeleopConfig, load_config, parse_override
 from teleop_core.errors import ConfigError
 from teleop_lmi.certify import LEGENDRE_ORDER, certify, max_delay, sweep
 from teleop_lmi.errors import EquilibriumError
-from teleop_lmi.paper import PAPER_TABLE
+from teleop_lmi.paper_lmi import PAPER_TABLE
 
 __all__ = ['main']
 
@@ -134,7 +134,7 @@ def _cmd_max_delay(cfg: TeleopConfig, args: argparse.Namespace) -> int:
 
 
 def _cmd_simcheck(cfg: TeleopConfig, args: argparse.Namespace) -> int:
-    from teleop_lmi.simcheck import simulated_decay
+    from teleop_lmi.sim_check import simulated_decay
 
     res = simulated_decay(cfg)
     lines = [f'gains {cfg.gains}: perturbation {res.perturbation:g} rad on q_m1 at the '

@@ -1,14 +1,14 @@
 """Entry point ``ros2 run teleop_master master``: the master side node.
 
-The implementation is :mod:`teleop_channel.side_node`, shared with the slave.
+The implementation is :mod:`teleop_runtime.side_node`, shared with the slave.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-from teleop_channel import side_node
 from teleop_core.config import Side
+from teleop_runtime import side_node
 
 __all__ = ['main']
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from teleop_channel import arm_sim_node
 from teleop_core.config import Side
+from teleop_runtime import arm_sim_node
 
 __all__ = ['main']
 

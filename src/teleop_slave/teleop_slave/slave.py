@@ -1,14 +1,14 @@
 """Entry point ``ros2 run teleop_slave slave``: the slave side node.
 
-The implementation is :mod:`teleop_channel.side_node`, shared with the master.
+The implementation is :mod:`teleop_runtime.side_node`, shared with the master.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-from teleop_channel import side_node
 from teleop_core.config import Side
+from teleop_runtime import side_node
 
 __all__ = ['main']
 

@@ -23,7 +23,7 @@ from typing import Any
 
 from teleop_core.bag import BagError, BagReader
 from teleop_core.report import BagReport, scan_bag
-from teleop_core.runlog import CUSTOM_GAINS
+from teleop_core.topics import CUSTOM_GAINS
 
 __all__ = ['main']
 

@@ -21,7 +21,7 @@ from typing import Any
 from teleop_core.bag import BagError
 from teleop_core.config import TeleopConfig, load_config, parse_override
 from teleop_core.errors import ConfigError
-from teleop_core.params import GAIN_PRESETS
+from teleop_core.schema import GAIN_PRESETS
 
 __all__ = ['PAPER_GAIN_TABLE', 'main']
 
@@ -102,7 +102,7 @@ def _summary(config: TeleopConfig) -> dict[str, Any]:
 
 def sim_bag_metadata(config: TeleopConfig) -> dict[str, str]:
     """Custom metadata of an offline run's bag (the recorder stores the same keys)."""
-    from teleop_core.runlog import CUSTOM_START_NS, run_metadata
+    from teleop_core.topics import CUSTOM_START_NS, run_metadata
     meta = run_metadata(config, config_path=str(config.source),
                         certified='not checked (offline run)', source='teleop-sim')
     meta[CUSTOM_START_NS] = '0'

@@ -1,0 +1,1 @@
+"""Bringup of the bilateral teleoperator: the teleop-launch supervisor, launch file, configs."""

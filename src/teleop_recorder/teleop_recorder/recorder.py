@@ -1,0 +1,173 @@
+"""The bag recorder: the run's topics into a rosbag2 bag (MCAP, metadata version 9).
+
+Messages are stored as the serialized bytes received (rclpy raw subscriptions), with the time
+DDS received them as the bag timestamp: no decode/encode trip. They are taken in batches at
+``take_rate`` (:mod:`teleop_runtime.inbox`) rather than one executor callback each, so several
+kHz fit in a fraction of a core; the reader history (``qos.depth``) holds them in between. A
+writer thread at normal scheduling writes them to the bag. Every
+connection carries the QoS profile the topics are published with. When the node shuts down
+(SIGINT and SIGTERM both trigger it) what has arrived is taken a last time, then the bag is
+closed (chunk index and ``metadata.yaml`` written), so nothing already received is lost.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import threading
+import time
+from collections import deque
+from collections.abc import Sequence
+from pathlib import Path
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosbags.interfaces import Connection, Qos
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from teleop_core.bag import bag_qos
+from teleop_core.topics import CUSTOM_START_NS
+from teleop_runtime.errors import NodeConfigError
+from teleop_runtime.inbox import Inbox, Tap
+from teleop_runtime.node_log import log
+from teleop_runtime.node_schema import recorder_params
+from teleop_runtime.parameters import StartTime, declare_node_params
+from teleop_runtime.qos import make_qos
+from teleop_runtime.run_stats import CpuClock, write_stats
+from teleop_runtime.runner import NodeThread, RCLError, run_node
+
+__all__ = ['RecorderNode', 'main']
+
+
+def _bag_qos(profile: QoSProfile) -> Qos:
+    """The subscription profile, described the way rosbags stores it."""
+    qos: Qos = bag_qos(reliable=profile.reliability == ReliabilityPolicy.RELIABLE,
+                       depth=int(profile.depth))
+    return qos
+
+
+def _msg_class(name: str) -> type:
+    pkg, kind, typ = name.split('/')
+    module = __import__(f'{pkg}.{kind}', fromlist=[typ])
+    cls = getattr(module, typ)
+    assert isinstance(cls, type)
+    return cls
+
+
+class RecorderNode(Node):
+    """Records the configured topics to a new MCAP bag."""
+
+    def __init__(self, **kwargs: object):
+        super().__init__('recorder', **kwargs)  # type: ignore[arg-type]
+        p = declare_node_params(self, recorder_params())
+        self._cpu = CpuClock()
+        bag = str(p['bag'])
+        topics, types = p['topics'], p['types']
+        assert isinstance(topics, list)
+        assert isinstance(types, list)
+        if not bag:
+            raise NodeConfigError("parameter 'bag' must name the directory of the new bag")
+        if len(topics) != len(types):
+            raise NodeConfigError(f"parameters 'topics' ({len(topics)}) and 'types' "
+                                  f'({len(types)}) must have the same length')
+        if Path(bag).exists():
+            raise NodeConfigError(f"parameter 'bag' = {bag!r}: exists already, not overwriting")
+        qos = make_qos(p['qos.reliability'], p['qos.depth'])
+        store = get_typestore(Stores.ROS2_JAZZY)
+        self.writer = Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP)
+        custom = p['custom_data']
+        assert isinstance(custom, list)
+        for entry in custom:
+            if entry:
+                key, _, value = str(entry).partition('=')
+                self.writer.set_custom_data(key, value)
+        self.writer.open()
+        self._open = True
+        start = p['start_time_ns']
+        assert isinstance(start, int)
+        # Recorded in the metadata at close, so that reports know the scenario window.
+        self._start = StartTime(self, start)
+        self._inbox = Inbox(self, time.time_ns)
+        self._taps: list[tuple[Tap, Connection]] = []
+        for topic, typ in zip(topics, types, strict=True):
+            tap = self._inbox.subscribe(_msg_class(str(typ)), str(topic), qos)
+            conn = self.writer.add_connection(tap.topic, str(typ), typestore=store,
+                                              offered_qos_profiles=[_bag_qos(qos)])
+            self._taps.append((tap, conn))
+        self._pending: deque[tuple[Connection, int, bytes]] = deque()
+        self._wake = threading.Event()
+        self._writing = True
+        self.threads = [NodeThread(self.context, self._write_queue, 'bag-writer')]
+        self.threads[0].start()
+        rate = p['take_rate']
+        assert isinstance(rate, float)
+        self.create_timer(1.0 / rate, self._take)
+        log(self).info(f'recording {len(topics)} topics to {bag}')
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages taken so far, per topic."""
+        return {tap.topic: tap.count for tap, _ in self._taps}
+
+    def _take(self) -> None:
+        """Queue every message that has arrived for the writer thread."""
+        pending = self._pending
+        for tap, conn in self._taps:
+            while (got := tap.take()) is not None:
+                pending.append((conn, got[1], got[0]))
+        self._wake.set()
+
+    def _write_queue(self) -> None:
+        """Write the queued messages to the bag, at normal scheduling (the writer thread).
+
+        The MCAP writer now and then spends milliseconds on a chunk (measured: up to 12 ms, about
+        once every 7000 messages). In a real-time thread that held a core against the channel's
+        deliveries; here it only delays the bag, which the queue absorbs.
+        """
+        # This thread touches no DDS, so it can run below the real-time ones (pid 0: this
+        # thread only).
+        with contextlib.suppress(PermissionError):
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        while self._writing or self._pending:
+            self._wake.wait(0.05)
+            self._wake.clear()
+            self._write_pending()
+
+    def _write_pending(self) -> None:
+        write = self.writer.write
+        pending = self._pending
+        while pending:
+            conn, stamp, data = pending.popleft()
+            write(conn, stamp, data)
+
+    def close(self) -> None:
+        """Close the bag (index and metadata written)."""
+        if self._open:
+            self._open = False
+            try:
+                self._take()
+            except RCLError as exc:
+                log(self).warning(f'last take before closing the bag failed: {exc}')
+            self._writing = False
+            self._wake.set()
+            self.threads[0].join()
+            self._inbox.destroy()
+            if self._start.is_set:
+                self.writer.set_custom_data(CUSTOM_START_NS, str(self._start.ns))
+            self.writer.close()
+            counts = self.counts
+            cpu = self._cpu.to_dict()
+            write_stats(str(self.get_parameter('stats_file').value),
+                        {'node': 'recorder', 'messages': counts, 'cpu': cpu})
+            print(f'[recorder] {sum(counts.values())} messages on {len(counts)} topics, bag closed '
+                  f"(cpu share {cpu['cpu_share']:.2f})", flush=True)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``ros2 run teleop_channel recorder``."""
+    return run_node(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

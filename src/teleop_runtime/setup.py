@@ -1,0 +1,26 @@
+"""ament_python package teleop_runtime."""
+
+from setuptools import find_packages, setup
+
+package_name = 'teleop_runtime'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={package_name: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='teleop maintainers',
+    maintainer_email='teleop@example.org',
+    description='The rclpy runtime the teleop nodes share.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+        ],
+    },
+)

@@ -1,0 +1,69 @@
+"""The recorder: raw bytes into an MCAP bag that is complete after SIGINT or SIGTERM."""
+
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from rosbags.rosbag2 import Reader
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from teleop_core.bag import BagReader, stamp_ns
+from teleop_runtime.cdr import JointStateCodec, decode_joint_state
+from tests.ros_harness import Proc, node_argv, probe, processes
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.mark.parametrize(('sig', 'domain'), [(signal.SIGINT, 48), (signal.SIGTERM, 50)])
+def test_bag_is_closed_cleanly_and_complete(tmp_path: Path, sig: int, domain: int) -> None:
+    """Every message received before the signal is in the bag, which opens with rosbags."""
+    bag = tmp_path / 'bag'
+    rec = Proc('recorder', node_argv('teleop_recorder.recorder', f'bag:={bag}',
+                                     'custom_data:=["run=test"]', config=None),
+               tmp_path / 'rec.log')
+    codec = JointStateCodec(['a', 'b'])
+    n = 500
+    with probe(domain) as pr, processes([rec], domain):
+        js = pr.publisher('/master/joint_states', JointState)
+        cs = pr.publisher('/slave/controller_state', Float64MultiArray)
+        def subscribed() -> bool:
+            # Matched by the publishers themselves: samples sent before would not arrive.
+            return js.get_subscription_count() > 0 and cs.get_subscription_count() > 0
+        pr.wait_for(subscribed, 20.0, 'the recorder subscribing')
+        for i in range(n):
+            js.publish(codec.encode(1_000_000 * (i + 1), float(i), 0.0, 0.0, 0.0, 0.0, 0.0))
+            if i % 10 == 0:
+                cs.publish(Float64MultiArray(data=[float(i)]))
+            time.sleep(0.001)
+        time.sleep(1.0)  # let the last samples arrive before the signal
+        rec.send(sig)
+        code = rec.wait(15.0)
+    assert code == 0, rec.output()
+    with Reader(bag) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        conns = [c for c in reader.connections if c.topic == '/master/joint_states']
+        stamps = [decode_joint_state(bytes(raw))[0] for _, _, raw in reader.messages(conns)]
+    assert counts['/master/joint_states'] == n
+    assert counts['/slave/controller_state'] == n // 10
+    assert stamps == [1_000_000 * (i + 1) for i in range(n)]
+    # The report tools read the recorder's bag back with identical values.
+    with BagReader(bag) as reader:
+        got = [(stamp_ns(m), list(m.position), list(m.velocity), list(m.effort))
+               for _, _, m in reader.messages(['master/joint_states'])]
+        ctrl = [list(m.data) for _, _, m in reader.messages(['slave/controller_state'])]
+    assert got == [(1_000_000 * (i + 1), [float(i), 0.0], [0.0, 0.0], [0.0, 0.0])
+                   for i in range(n)]
+    assert ctrl == [[float(i)] for i in range(0, n, 10)]
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['version'] == 9
+    assert meta['custom_data']['run'] == 'test'
+    assert int(meta['custom_data']['teleop.start_ns']) > 0  # start_time_ns 0: the node's start
+    for topic in meta['topics_with_message_count']:
+        qos = topic['topic_metadata']['offered_qos_profiles']
+        assert qos
+        assert qos[0]['reliability'] == 'reliable'

@@ -1,0 +1,81 @@
+"""NodeThread: an error in a worker thread ends the node; a publish racing shutdown does not."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.utilities import try_shutdown
+
+from teleop_runtime.runner import NodeThread, RCLError
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def context() -> Iterator[Context]:
+    """A live rclpy context of its own."""
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=56)
+    try:
+        yield ctx
+    finally:
+        try_shutdown(context=ctx)
+
+
+def _quiet_excepthook(monkeypatch: pytest.MonkeyPatch) -> list[BaseException | None]:
+    seen: list[BaseException | None] = []
+    monkeypatch.setattr(threading, 'excepthook', lambda args: seen.append(args.exc_value))
+    return seen
+
+
+def test_an_error_records_the_failure_and_shuts_the_context_down(
+        context: Context, monkeypatch: pytest.MonkeyPatch) -> None:
+    seen = _quiet_excepthook(monkeypatch)
+
+    def broken() -> None:
+        raise ValueError('boom')
+
+    thread = NodeThread(context, broken, 'worker')
+    thread.start()
+    thread.join(5.0)
+    assert thread.failure is not None
+    assert "'worker'" in thread.failure
+    assert not context.ok()
+    assert isinstance(seen[0], ValueError)  # the traceback still reaches threading.excepthook
+
+
+def test_a_finished_target_leaves_the_node_running(context: Context) -> None:
+    thread = NodeThread(context, lambda: None, 'worker')
+    thread.start()
+    thread.join(5.0)
+    assert thread.failure is None
+    assert context.ok()
+
+
+def test_an_rcl_error_after_shutdown_ends_the_thread_normally(context: Context) -> None:
+    def publish_after_shutdown() -> None:
+        try_shutdown(context=context)
+        raise RCLError('context is not valid')
+
+    thread = NodeThread(context, publish_after_shutdown, 'worker')
+    thread.start()
+    thread.join(5.0)
+    assert thread.failure is None
+
+
+def test_an_rcl_error_while_running_is_a_failure(
+        context: Context, monkeypatch: pytest.MonkeyPatch) -> None:
+    _quiet_excepthook(monkeypatch)
+
+    def rcl_error() -> None:
+        raise RCLError('publisher is invalid')
+
+    thread = NodeThread(context, rcl_error, 'worker')
+    thread.start()
+    thread.join(5.0)
+    assert thread.failure is not None
+    assert not context.ok()
