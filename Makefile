@@ -7,14 +7,23 @@ STAMP := $(VENV)/.installed
 PACKAGES := $(patsubst %/package.xml,%,$(wildcard src/*/package.xml))
 OUT ?= results/default
 
-.PHONY: run test lint bench clean-venv
+.PHONY: run test test-fast lint bench clean-venv
 
-$(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
-	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip==26.3 setuptools==80.9.0
-	$(BIN)/python -m pip install --quiet -r requirements.txt -c constraints.txt
-	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation $(foreach p,$(PACKAGES),-e $(p))
-	touch $(STAMP)
+SETUP_LOG := $(VENV)/setup.log
+# One line per set-up step; pip's and setuptools' output goes to $(SETUP_LOG), shown on failure.
+define step
+	@printf 'setup: %s\n' $(1)
+	@$(2) >>$(SETUP_LOG) 2>&1 || { tail -n 40 $(SETUP_LOG); echo "setup failed: $(1) (full log: $(SETUP_LOG))"; exit 1; }
+endef
+
+$(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/package.xml)
+	@test -x $(BIN)/python || { printf 'setup: creating %s\n' $(VENV); $(PY) -m venv $(VENV); }
+	@: > $(SETUP_LOG)
+	$(call step,'pip and setuptools',$(BIN)/python -m pip install --upgrade pip==26.3 setuptools==80.9.0)
+	$(call step,'dependencies (requirements.txt; ROS 2 Jazzy wheels from PyPI)',$(BIN)/python -m pip install -r requirements.txt -c constraints.txt)
+	$(call step,'workspace packages (editable): $(notdir $(PACKAGES))',$(BIN)/python -m pip install --no-deps --no-build-isolation $(foreach p,$(PACKAGES),-e $(p)))
+	@touch $(STAMP)
+	@echo 'setup: done'
 
 # Main job: the teleoperation demo on the default configuration. The delays are certified by
 # teleop-lmi first, then every node runs as its own process over DDS; the run's bag, metrics
@@ -29,6 +38,11 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 	$(BIN)/ruff check .
 	$(BIN)/mypy
+
+# What a maintainer runs often: no DDS processes, no slow scenarios or LMI sweeps; then ruff.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m 'not ros and not slow'
+	$(BIN)/ruff check .
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
