@@ -2,11 +2,11 @@
 #
 # One file drives everything: the side nodes, the channel, the offline simulator `teleop-sim`
 # and the LMI tool `teleop-lmi`. Values under `/**` are seen by every node. Every key is declared
-# (type, unit, range) in src/teleop_core/teleop_core/params.py; a value out of range is refused
+# (type, unit, range) in src/teleop_core/teleop_core/schema.py; a value out of range is refused
 # at start with a message naming the key, its bound and its value.
 #
 # Sources: tab:parameters, tab:params2 and tab:gainsets of the paper, and the decisions in
-# shared/PAPER_NOTES.md where the paper is silent or wrong (marked "decision").
+# docs/paper.md where the paper is silent or wrong (marked "decision").
 /**:
   ros__parameters:
     gains: baseline                 # preset of tab:gainsets: low | baseline | high
@@ -37,7 +37,7 @@
       backward_delay: 0.1           # T_s, s (slave -> master)
 
     timing:
-      dt: 0.00025                   # s; RK4 step and controller period (4 kHz), see PAPER_NOTES
+      dt: 0.00025                   # s; RK4 step and controller period (4 kHz), see docs/paper.md
       publish_rate: 1000.0          # Hz; joint_states of each side, the samples the channel delays
 
     scenario:
@@ -89,7 +89,7 @@
         position: [0.7853981633974483, 0.3141592653589793]      # [0.25 pi, 0.1 pi] rad
         velocity: [0.0, 0.0]
 
-# ---- Node-only settings (declared in src/teleop_channel/teleop_channel/node_params.py) ----------
+# ---- Node-only settings (declared in src/teleop_runtime/teleop_runtime/node_schema.py) ----------
 # The values below are the defaults; a section may be left out. teleop-launch passes arm,
 # start_time_ns, stats_file and bag itself. Topic names are relative (resolved in the node's
 # namespace, the root by default).
