@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import struct
+
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
@@ -66,3 +68,15 @@ def test_truncated_or_big_endian_data_is_refused() -> None:
     for cut in range(16, len(whole)):
         with pytest.raises(ValueError, match='truncated'):
             decode_joint_state(whole[:cut])
+
+
+def test_header_stamp_reads_either_byte_order_and_refuses_unknown_encapsulations() -> None:
+    """The channel forwards any JointState; only the JointState decoder needs little endian."""
+    stamp = 1_700_000_123 * 10**9 + 456_789
+    little = JointStateCodec(['a', 'b']).encode(stamp, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    big = b'\x00\x00\x00\x00' + struct.pack('>iI', 1_700_000_123, 456_789) + bytes(8)
+    assert header_stamp_ns(little) == header_stamp_ns(big) == stamp
+    with pytest.raises(ValueError, match='little-endian'):
+        decode_joint_state(big + bytes(40))
+    with pytest.raises(ValueError, match='unknown CDR encapsulation'):
+        header_stamp_ns(b'\x00\x07' + little[2:])

@@ -1,6 +1,7 @@
-"""Hand-rolled CDR (XCDR1, little endian) of ``sensor_msgs/JointState`` for the hot topics.
+"""Hand-rolled CDR (XCDR1) of ``sensor_msgs/JointState`` and of a message header's stamp.
 
-Nodes publish and take JointState as bytes without building Python message objects.
+Nodes publish and take JointState as bytes (little endian) without building Python message
+objects; the channel reads only the header stamp of what it forwards (either byte order).
 
 rclpy spends tens of microseconds converting a JointState to and from Python; at 1 kHz per
 topic that is a large share of a core. The layout is the standard one (alignment relative to
@@ -16,10 +17,11 @@ from collections.abc import Sequence
 __all__ = ['JointStateCodec', 'decode_joint_state', 'encode_joint_state', 'header_stamp_ns']
 
 _HDR = b'\x00\x01\x00\x00'  # CDR_LE, no options
+_LITTLE_ENDIAN = (0x01, 0x03)  # second byte of the encapsulation: CDR_LE, PL_CDR_LE
+_BIG_ENDIAN = (0x00, 0x02)  # CDR_BE, PL_CDR_BE
 _U32 = struct.Struct('<I')
 _STAMP = struct.Struct('<iI')
-_LE = _STAMP
-_BE = struct.Struct('>iI')
+_STAMP_BE = struct.Struct('>iI')
 
 
 def _pad(buf: bytearray, align: int) -> None:
@@ -79,9 +81,9 @@ def decode_joint_state(data: bytes) -> tuple[int, tuple[float, ...], tuple[float
 
     :raises ValueError: big-endian or truncated data.
     """
-    if len(data) < 16 or data[1] not in (0x01, 0x03):
+    if len(data) < 16 or data[1] not in _LITTLE_ENDIAN:
         raise ValueError('expected a little-endian CDR JointState')
-    sec, nsec = _STAMP.unpack_from(data, 4)
+    stamp = header_stamp_ns(data)
     try:
         off = _skip_frame_and_names(data)
         arrays = []
@@ -98,7 +100,7 @@ def decode_joint_state(data: bytes) -> tuple[int, tuple[float, ...], tuple[float
     except struct.error as exc:
         # Callers refuse bad samples by catching ValueError; a cut-off sample is one of them.
         raise ValueError(f'truncated JointState ({len(data)} bytes): {exc}') from None
-    return int(sec) * 1_000_000_000 + int(nsec), arrays[0], arrays[1], arrays[2]
+    return stamp, arrays[0], arrays[1], arrays[2]
 
 
 class JointStateCodec:
@@ -147,10 +149,10 @@ def header_stamp_ns(data: bytes) -> int:
     if len(data) < 12:
         raise ValueError(f'serialized message too short for a header: {len(data)} bytes')
     kind = data[1]
-    if kind in (0x01, 0x03):
-        sec, nsec = _LE.unpack_from(data, 4)
-    elif kind in (0x00, 0x02):
-        sec, nsec = _BE.unpack_from(data, 4)
+    if kind in _LITTLE_ENDIAN:
+        sec, nsec = _STAMP.unpack_from(data, 4)
+    elif kind in _BIG_ENDIAN:
+        sec, nsec = _STAMP_BE.unpack_from(data, 4)
     else:
         raise ValueError(f'unknown CDR encapsulation 0x{data[0]:02x}{data[1]:02x}')
     return int(sec) * 1_000_000_000 + int(nsec)

@@ -7,7 +7,6 @@ import os
 import sys
 import threading
 from collections.abc import Callable, Sequence
-from typing import Protocol
 
 import rclpy
 from rclpy.context import Context
@@ -23,7 +22,6 @@ from teleop_runtime.node_log import log
 
 __all__ = [
     'RT_PRIORITY_ENV',
-    'ClosableNode',
     'NodeThread',
     'RCLError',
     'apply_realtime_priority',
@@ -92,13 +90,6 @@ class NodeThread(threading.Thread):
             if not finished:
                 self.failure = f'thread {self.name!r} stopped on an error (traceback above)'
                 try_shutdown(context=self._context)
-
-
-class ClosableNode(Protocol):
-    """A node with a ``close()`` that flushes its output (statistics, bag) before destruction."""
-
-    def close(self) -> None:
-        """Flush and release what the node holds."""
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
