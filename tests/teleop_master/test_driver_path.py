@@ -18,8 +18,8 @@ def test_driver_backend_with_arm_sim_synchronizes(tmp_path: Path, kernels: None)
     """Effort commands and joint_states cross DDS every millisecond and the slave still follows.
 
     The controller is sampled at the command rate (1 kHz, plus a DDS round trip) instead of at
-    timing.dt, so this runs the low gain preset: PAPER_NOTES puts the sampling limit near
-    1.3 ms at k = 100 and 0.4 ms at k = 300 (the measured limits are in the README).
+    timing.dt, so this runs the low gain preset: the sampling limit is near 1.3 ms at k = 100
+    and 0.4 ms at k = 300 (docs/driver.md, with the measured limits).
     """
     domain, duration = 49, 8.0
     bag = tmp_path / 'bag'
@@ -47,7 +47,8 @@ def test_driver_backend_with_arm_sim_synchronizes(tmp_path: Path, kernels: None)
     common = sorted(k for k in set(m) & set(s) if 4e9 <= k - start <= duration * 1e9)
     assert len(common) > 0.9 * (duration - 4.0) * 1000
     e1 = np.abs(np.array([m[k] - s[k] for k in common]))
-    # The low preset is at the edge of the sampling limit over DDS on 2 shared cores (README):
+    # The low preset is at the edge of the sampling limit over DDS on 2 shared cores
+    # (docs/driver.md):
     # the slave follows on average and stays bounded, but it is not as tight as the sim path.
     assert np.mean(e1) < 0.05, np.mean(e1)
     assert np.max(e1) < 0.3, np.max(e1)

@@ -14,8 +14,8 @@ from rclpy.node import Node
 
 from teleop_runtime.clock import ros_clock_ns, to_time
 from teleop_runtime.node_log import log
-from teleop_runtime.node_schema import operator_params
-from teleop_runtime.parameters import StartTime, declare_node_params, declare_scenario
+from teleop_runtime.node_schema import OperatorParams
+from teleop_runtime.parameters import StartTime, declare_params, declare_scenario
 from teleop_runtime.qos import make_qos
 from teleop_runtime.run_stats import CpuClock, RateStats, write_stats
 from teleop_runtime.runner import run_node
@@ -29,22 +29,16 @@ class OperatorNode(Node):
     def __init__(self, **kwargs: object):
         super().__init__('operator', **kwargs)  # type: ignore[arg-type]
         self.config = declare_scenario(self)
-        p = declare_node_params(self, operator_params())
-        start = p['start_time_ns']
-        assert isinstance(start, int)
-        self._start = StartTime(self, start)
+        self.params = p = declare_params(self, OperatorParams)
+        self._start = StartTime(self, p.start_time_ns)
         self._now = ros_clock_ns(self)
         self._cpu = CpuClock()
         self._pubs = RateStats()
         self._msg = WrenchStamped()
-        self._msg.header.frame_id = str(p['frame_id'])
-        self._pub = self.create_publisher(WrenchStamped, str(p['topics.operator_force']),
-                                          make_qos(p['qos.reliability'], p['qos.depth']))
-        rate = p['publish_rate']
-        assert isinstance(rate, float)
-        self.create_timer(1.0 / rate, self._on_tick)
-        log(self).info(f'operator profile at {rate:g} Hz on '
-                               f"{p['topics.operator_force']}")
+        self._msg.header.frame_id = p.frame_id
+        self._pub = self.create_publisher(WrenchStamped, p.topics.operator_force, make_qos(p.qos))
+        self.create_timer(1.0 / p.publish_rate, self._on_tick)
+        log(self).info(f'operator profile at {p.publish_rate:g} Hz on {p.topics.operator_force}')
 
     def _on_tick(self) -> None:
         now = self._now()
@@ -58,7 +52,7 @@ class OperatorNode(Node):
 
     def close(self) -> None:
         """Write the statistics file."""
-        write_stats(str(self.get_parameter('stats_file').value),
+        write_stats(self.params.stats_file,
                     {'node': 'operator', 'published': self._pubs.to_dict(),
                      'cpu': self._cpu.to_dict()})
 

@@ -4,10 +4,10 @@ Messages are stored as the serialized bytes received (rclpy raw subscriptions), 
 DDS received them as the bag timestamp: no decode/encode trip. They are taken in batches at
 ``take_rate`` (:mod:`teleop_runtime.inbox`) rather than one executor callback each, so several
 kHz fit in a fraction of a core; the reader history (``qos.depth``) holds them in between. A
-writer thread at normal scheduling writes them to the bag. Every
-connection carries the QoS profile the topics are published with. When the node shuts down
-(SIGINT and SIGTERM both trigger it) what has arrived is taken a last time, then the bag is
-closed (chunk index and ``metadata.yaml`` written), so nothing already received is lost.
+writer thread at normal scheduling writes them to the bag. Every connection carries the QoS
+profile the topics are published with. When the node shuts down (SIGINT and SIGTERM both trigger
+it) what has arrived is taken a last time, then the bag is closed (chunk index and
+``metadata.yaml`` written), so nothing already received is lost.
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ from teleop_core.topics import CUSTOM_START_NS
 from teleop_runtime.errors import NodeConfigError
 from teleop_runtime.inbox import Inbox, Tap
 from teleop_runtime.node_log import log
-from teleop_runtime.node_schema import recorder_params
-from teleop_runtime.parameters import StartTime, declare_node_params
+from teleop_runtime.node_schema import RecorderParams
+from teleop_runtime.parameters import StartTime, declare_params
 from teleop_runtime.qos import make_qos
 from teleop_runtime.run_stats import CpuClock, write_stats
 from teleop_runtime.runner import NodeThread, RCLError, run_node
@@ -45,6 +45,20 @@ def _bag_qos(profile: QoSProfile) -> Qos:
     qos: Qos = bag_qos(reliable=profile.reliability == ReliabilityPolicy.RELIABLE,
                        depth=int(profile.depth))
     return qos
+
+
+def _check(p: RecorderParams) -> None:
+    """Refuse parameters that each pass their spec but do not make a recording together.
+
+    :raises NodeConfigError: no bag name, an existing bag, or topics and types that do not pair.
+    """
+    if not p.bag:
+        raise NodeConfigError("parameter 'bag' must name the directory of the new bag")
+    if len(p.topics) != len(p.types):
+        raise NodeConfigError(f"parameters 'topics' ({len(p.topics)}) and 'types' "
+                              f'({len(p.types)}) must have the same length')
+    if Path(p.bag).exists():
+        raise NodeConfigError(f"parameter 'bag' = {p.bag!r}: exists already, not overwriting")
 
 
 def _msg_class(name: str) -> type:
@@ -60,50 +74,45 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs: object):
         super().__init__('recorder', **kwargs)  # type: ignore[arg-type]
-        p = declare_node_params(self, recorder_params())
+        self.params = p = declare_params(self, RecorderParams)
         self._cpu = CpuClock()
-        bag = str(p['bag'])
-        topics, types = p['topics'], p['types']
-        assert isinstance(topics, list)
-        assert isinstance(types, list)
-        if not bag:
-            raise NodeConfigError("parameter 'bag' must name the directory of the new bag")
-        if len(topics) != len(types):
-            raise NodeConfigError(f"parameters 'topics' ({len(topics)}) and 'types' "
-                                  f'({len(types)}) must have the same length')
-        if Path(bag).exists():
-            raise NodeConfigError(f"parameter 'bag' = {bag!r}: exists already, not overwriting")
-        qos = make_qos(p['qos.reliability'], p['qos.depth'])
-        store = get_typestore(Stores.ROS2_JAZZY)
-        self.writer = Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP)
-        custom = p['custom_data']
-        assert isinstance(custom, list)
-        for entry in custom:
-            if entry:
-                key, _, value = str(entry).partition('=')
-                self.writer.set_custom_data(key, value)
-        self.writer.open()
+        _check(p)
+        self.writer = self._open_bag(p)
         self._open = True
-        start = p['start_time_ns']
-        assert isinstance(start, int)
         # Recorded in the metadata at close, so that reports know the scenario window.
-        self._start = StartTime(self, start)
+        self._start = StartTime(self, p.start_time_ns)
         self._inbox = Inbox(self, time.time_ns)
-        self._taps: list[tuple[Tap, Connection]] = []
-        for topic, typ in zip(topics, types, strict=True):
-            tap = self._inbox.subscribe(_msg_class(str(typ)), str(topic), qos)
-            conn = self.writer.add_connection(tap.topic, str(typ), typestore=store,
-                                              offered_qos_profiles=[_bag_qos(qos)])
-            self._taps.append((tap, conn))
+        self._taps = self._subscribe(p)
         self._pending: deque[tuple[Connection, int, bytes]] = deque()
         self._wake = threading.Event()
         self._writing = True
         self.threads = [NodeThread(self.context, self._write_queue, 'bag-writer')]
         self.threads[0].start()
-        rate = p['take_rate']
-        assert isinstance(rate, float)
-        self.create_timer(1.0 / rate, self._take)
-        log(self).info(f'recording {len(topics)} topics to {bag}')
+        self.create_timer(1.0 / p.take_rate, self._take)
+        log(self).info(f'recording {len(p.topics)} topics to {p.bag}')
+
+    @staticmethod
+    def _open_bag(p: RecorderParams) -> Writer:
+        """A new MCAP bag at ``p.bag`` with the ``custom_data`` entries, open for writing."""
+        writer = Writer(p.bag, version=9, storage_plugin=StoragePlugin.MCAP)
+        for entry in p.custom_data:
+            if entry:
+                key, _, value = entry.partition('=')
+                writer.set_custom_data(key, value)
+        writer.open()
+        return writer
+
+    def _subscribe(self, p: RecorderParams) -> list[tuple[Tap, Connection]]:
+        """One batch-taken subscription and one bag connection per recorded topic."""
+        qos = make_qos(p.qos)
+        store = get_typestore(Stores.ROS2_JAZZY)
+        out = []
+        for topic, typ in zip(p.topics, p.types, strict=True):
+            tap = self._inbox.subscribe(_msg_class(typ), topic, qos)
+            conn = self.writer.add_connection(tap.topic, typ, typestore=store,
+                                              offered_qos_profiles=[_bag_qos(qos)])
+            out.append((tap, conn))
+        return out
 
     @property
     def counts(self) -> dict[str, int]:
@@ -158,14 +167,14 @@ class RecorderNode(Node):
             self.writer.close()
             counts = self.counts
             cpu = self._cpu.to_dict()
-            write_stats(str(self.get_parameter('stats_file').value),
+            write_stats(self.params.stats_file,
                         {'node': 'recorder', 'messages': counts, 'cpu': cpu})
             print(f'[recorder] {sum(counts.values())} messages on {len(counts)} topics, bag closed '
                   f"(cpu share {cpu['cpu_share']:.2f})", flush=True)
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Entry point of ``ros2 run teleop_channel recorder``."""
+    """Entry point of ``ros2 run teleop_recorder recorder``."""
     return run_node(RecorderNode, args)
 
 

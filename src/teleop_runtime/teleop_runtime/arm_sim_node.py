@@ -3,10 +3,11 @@
 It speaks what a real driver speaks: it publishes ``<side>/joint_states`` (sensor_msgs/JointState:
 position, velocity, the applied effort) at ``timing.publish_rate`` and takes effort commands on
 ``<side>/effort_controller/commands`` (std_msgs/Float64MultiArray ``[tau1, tau2]``), each held
-until the next one. The arm model (``teleop_core.stepper.ArmStepper``) is integrated at
-``timing.dt`` in real time with the same catch-up scheme as the side node. ``command_latency``
-delays every command before it acts, to measure the latency the closed loop tolerates.
-The master arm also takes the operator force (``master/operator_force``).
+until the next one or until ``command_timeout``. The arm model (``teleop_core.stepper.ArmStepper``)
+is integrated at ``timing.dt`` in real time with the side node's catch-up scheme
+(:class:`teleop_core.catch_up.CatchUp`). ``command_latency`` delays every command before it acts,
+to measure the latency the closed loop tolerates. The master arm also takes the operator force
+(``master/operator_force``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from teleop_core.catch_up import CatchUp
 from teleop_core.config import Side
 from teleop_core.errors import SampleError
 from teleop_core.stepper import ArmStepper
@@ -26,8 +28,8 @@ from teleop_core.topics import joint_names
 from teleop_runtime.cdr import JointStateCodec
 from teleop_runtime.clock import ros_clock_ns
 from teleop_runtime.node_log import log
-from teleop_runtime.node_schema import arm_sim_params
-from teleop_runtime.parameters import StartTime, declare_node_params, declare_scenario
+from teleop_runtime.node_schema import ArmSimParams
+from teleop_runtime.parameters import StartTime, declare_params, declare_scenario
 from teleop_runtime.qos import make_qos
 from teleop_runtime.run_stats import CpuClock, RateStats, write_stats
 from teleop_runtime.runner import run_node
@@ -42,67 +44,53 @@ class ArmSimNode(Node):
         super().__init__(f'{side.value}_arm', **kwargs)  # type: ignore[arg-type]
         self.side = side
         self.config = declare_scenario(self)
-        p = declare_node_params(self, arm_sim_params(side))
+        self.params = p = declare_params(self, ArmSimParams, side)
         self._cpu = CpuClock()
         self._now = ros_clock_ns(self)
-        start = p['start_time_ns']
-        assert isinstance(start, int)
-        self._start = StartTime(self, start)
-        latency = p['command_latency']
-        assert isinstance(latency, float)
-        self._latency_ns = round(latency * 1e9)
-        timeout = p['command_timeout']
-        assert isinstance(timeout, float)
-        self._timeout_steps = round(timeout / self.config.dt)
+        self._start = StartTime(self, p.start_time_ns)
+        self._latency_ns = round(p.command_latency * 1e9)
+        self._timeout_steps = round(p.command_timeout / self.config.dt)
         self._expires_k = -1  # step at which the held command times out (-1: none held)
         self.timeouts = 0
         self.arm = ArmStepper(self.config, side)
-        self._h_ns = self.arm.h_ns
-        self._pub_every = self.config.publish_every
-        self._published_k = -1
+        self._catch_up_loop = CatchUp(self.config.publish_every)
         self._pending: deque[tuple[int, list[float]]] = deque()
         self._commands = RateStats()
         self._pubs = RateStats()
         self.rejected = 0
-        qos = make_qos(p['qos.reliability'], p['qos.depth'])
+        qos = make_qos(p.qos)
         self._codec = JointStateCodec(joint_names(side.value))
-        scratch = ArmStepper(self.config, side)
-        scratch.advance(1)  # load the compiled kernel before the first tick
-        self._pub = self.create_publisher(JointState, str(p['topics.joint_states']), qos)
-        self.create_subscription(Float64MultiArray, str(p['topics.command']), self._on_command,
-                                 qos)
-        if side is Side.MASTER:
-            self.create_subscription(WrenchStamped, str(p['topics.operator_force']),
-                                     self._on_force, qos)
-        loop = p['loop_rate']
-        assert isinstance(loop, float)
-        self.create_timer(1.0 / loop, self._on_tick)
-        log(self).info(f'{side.value} arm simulator, command latency {latency * 1e3:g} ms')
+        ArmStepper(self.config, side).advance(1)  # load the compiled kernel before the first tick
+        self._pub = self.create_publisher(JointState, p.topics.joint_states, qos)
+        self.create_subscription(Float64MultiArray, p.topics.command, self._on_command, qos)
+        if p.topics.operator_force is not None:
+            self.create_subscription(WrenchStamped, p.topics.operator_force, self._on_force, qos)
+        self.create_timer(1.0 / p.loop_rate, self._on_tick)
+        log(self).info(f'{side.value} arm simulator, command latency '
+                       f'{p.command_latency * 1e3:g} ms')
 
     def _catch_up(self, now: int) -> None:
-        k_due = (now - self._start.ns) // self._h_ns
+        """Integrate the arm to the step due at ``now``, applying commands at their steps."""
+        self._catch_up_loop.run(self.arm, (now - self._start.ns) // self.arm.h_ns, self._publish,
+                                self._at_stop)
+
+    def _at_stop(self) -> int | None:
+        """Apply what is due at the current step; return the step of the next event, if any.
+
+        Events: a delayed command starts acting, the held command times out.
+        """
         arm = self.arm
-        if k_due < arm.k:
-            return
-        pe = self._pub_every
-        while True:
-            while self._pending and self._pending[0][0] <= self._start.ns + arm.t_ns:
-                self._hold(self._pending.popleft()[1])
-            if 0 <= self._expires_k <= arm.k:
-                arm.command((0.0, 0.0))
-                self._expires_k = -1
-                self.timeouts += 1
-            if arm.k % pe == 0 and arm.k > self._published_k:
-                self._publish()
-            if arm.k >= k_due:
-                break
-            target = min(k_due, (arm.k // pe + 1) * pe)
-            if self._expires_k > arm.k:
-                target = min(target, self._expires_k)
-            if self._pending:
-                apply_k = -(-(self._pending[0][0] - self._start.ns) // self._h_ns)
-                target = min(target, max(apply_k, arm.k + 1))
-            arm.advance(target - arm.k)
+        while self._pending and self._pending[0][0] <= self._start.ns + arm.t_ns:
+            self._hold(self._pending.popleft()[1])
+        if 0 <= self._expires_k <= arm.k:
+            arm.command((0.0, 0.0))
+            self._expires_k = -1
+            self.timeouts += 1
+        events = [self._expires_k] if self._expires_k > arm.k else []
+        if self._pending:
+            # The first step at or after the time the next command acts.
+            events.append(-(-(self._pending[0][0] - self._start.ns) // arm.h_ns))
+        return min(events) if events else None
 
     def _hold(self, tau: list[float]) -> None:
         try:
@@ -118,7 +106,6 @@ class ArmSimNode(Node):
         arm, x = self.arm, self.arm.x
         self._pub.publish(self._codec.encode(self._start.ns + arm.t_ns, x[0], x[1], x[2], x[3],
                                              arm.tau[0], arm.tau[1]))
-        self._published_k = arm.k
         self._pubs.mark(self._now())
 
     def _on_tick(self) -> None:
@@ -131,7 +118,7 @@ class ArmSimNode(Node):
         if len(data) != 2:
             self.rejected += 1
             log(self).error(f'effort command must have 2 elements, got {len(data)}',
-                                    throttle_duration_sec=1.0)
+                            throttle_duration_sec=1.0)
             return
         self._commands.mark(now)
         if self._latency_ns == 0:
@@ -152,7 +139,7 @@ class ArmSimNode(Node):
 
     def close(self) -> None:
         """Write the statistics file."""
-        write_stats(str(self.get_parameter('stats_file').value), self.stats())
+        write_stats(self.params.stats_file, self.stats())
 
 
 def main(args: Sequence[str] | None = None, side: Side = Side.MASTER) -> int:

@@ -1,38 +1,53 @@
-"""Node-only parameters of the teleop nodes.
+"""Node-only parameters of the teleop nodes: one frozen dataclass per node.
 
-They are declared with the same :class:`ParamSpec` as the shared scenario
-(``teleop_core.schema.SCHEMA``).
+Each dataclass is the declaration, the way generate_parameter_library gives a node a typed
+``Params`` struct: a field is a parameter (its annotation the type, its :func:`param` metadata
+the description, unit, range and default), and a field whose type is itself a dataclass is a
+group whose parameters are named ``<group>.<field>`` (``qos.depth``, ``topics.joint_states``).
+:func:`node_params` lists what a node declares, :func:`fill` builds the dataclass from the
+declared values; :func:`teleop_runtime.parameters.declare_params` does both on a node.
 
-The shared scenario values come from the ``/**`` section of ``config/teleop.yaml``; the values
-here are per node (``/master``, ``/channel``, ...) and have defaults, so a node runs without a
-section of its own. Topic defaults are relative names under ``master/`` and ``slave/``.
+The shared scenario values (``teleop_core.schema.SCHEMA``) come from the ``/**`` section of
+``config/teleop.yaml``; the values here are per node (``/master``, ``/channel``, ...) and all have
+defaults, so a node runs without a section of its own. A ``{side}`` in a string default is the
+node's side (topic defaults are relative names under ``master/`` and ``slave/``).
 This module does not import rclpy.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import types
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, TypeVar, Union, get_args, get_origin, get_type_hints
 
 from teleop_core.config import Side
 from teleop_core.schema import Kind, ParamSpec, ParamValue
 from teleop_core.topics import CONTROLLER_STATE_RATE, OPERATOR_FORCE_RATE, RUN_TOPICS
 
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
 __all__ = [
     'ARM_MODES',
     'RELIABILITIES',
-    'START_UNSET',
+    'ArmSimParams',
+    'ChannelParams',
     'NodeParam',
-    'arm_sim_params',
-    'channel_params',
-    'operator_params',
-    'recorder_params',
-    'side_params',
+    'OperatorParams',
+    'QosParams',
+    'RecorderParams',
+    'SideParams',
+    'fill',
+    'node_params',
+    'param',
 ]
 
 ARM_MODES = ('sim', 'driver')
 RELIABILITIES = ('reliable', 'best_effort')
 
-_D, _I, _S = Kind.DOUBLE, Kind.INTEGER, Kind.STRING
+P = TypeVar('P', bound='DataclassInstance')
 
 
 @dataclass(frozen=True)
@@ -44,160 +59,295 @@ class NodeParam:
     read_only: bool = True
 
 
-START_UNSET = -1
-"""``start_time_ns`` value meaning: idle until the start time is set at run time (once)."""
+@dataclass(frozen=True)
+class _Decl:
+    """What :func:`param` attaches to a field (everything of the ParamSpec but name and kind)."""
+
+    description: str
+    default: ParamValue
+    unit: str
+    low: float | None
+    high: float | None
+    low_open: bool
+    high_open: bool
+    choices: tuple[str, ...]
+    read_only: bool
+    sides: tuple[Side, ...]
 
 
-def _start() -> NodeParam:
-    return NodeParam(ParamSpec(
-        'start_time_ns', _I, 'ROS time of the scenario start t = 0 (all nodes of a run share it); '
-        '0 = the moment the node starts; -1 = idle until it is set at run time, once (what '
-        'teleop-launch does after discovery)', 'ns', low=-1, high=2**63 - 1), 0,
-        read_only=False)
+_DECL = 'teleop_param'
 
 
-def _qos(prefix: str = 'qos') -> list[NodeParam]:
-    return [
-        NodeParam(ParamSpec(f'{prefix}.reliability', _S, 'QoS reliability of the data topics',
-                            choices=RELIABILITIES), 'reliable'),
-        NodeParam(ParamSpec(f'{prefix}.depth', _I, 'QoS history depth (keep last) of the data '
-                            'topics', 'messages', low=1, high=100000), 1000),
-    ]
+def param(description: str, default: ParamValue, *, unit: str = '', low: float | None = None,
+          high: float | None = None, low_open: bool = False, high_open: bool = False,
+          choices: tuple[str, ...] = (), read_only: bool = True,
+          sides: tuple[Side, ...] = tuple(Side)) -> Any:
+    """A parameter field: ``description`` is what ``ros2 param describe`` shows.
+
+    ``sides`` limits it to the nodes of those sides (the field is then ``X | None``, None where it
+    is not declared); the other arguments are those of :class:`ParamSpec`.
+    """
+    decl = _Decl(description, default, unit, low, high, low_open, high_open, choices, read_only,
+                 sides)
+    return dataclasses.field(metadata={_DECL: decl})
 
 
-def _stats() -> NodeParam:
-    return NodeParam(ParamSpec('stats_file', _S, 'JSON file written at shutdown with the '
-                               "achieved rates, CPU time and link statistics; '' = none"), '')
+_KINDS: dict[object, Kind] = {float: Kind.DOUBLE, int: Kind.INTEGER, str: Kind.STRING,
+                              tuple[str, ...]: Kind.STRING_ARRAY}
 
 
-def _topic(name: str, description: str, default: str) -> NodeParam:
-    return NodeParam(ParamSpec(f'topics.{name}', _S, description), default)
+def _unoptional(hint: object) -> tuple[object, bool]:
+    """(the type, whether it was ``X | None``) of a field annotation."""
+    if get_origin(hint) in (Union, types.UnionType):
+        args = [a for a in get_args(hint) if a is not type(None)]
+        if len(args) == 1:
+            return args[0], True
+    return hint, False
 
 
-def side_params(side: Side) -> list[NodeParam]:
-    """Parameters of the side node of ``side`` (``master`` or ``slave``)."""
-    s = side.value
-    params = [
-        NodeParam(ParamSpec('arm', _S, "arm backend: 'sim' (the built-in arm model in this "
-                            "process) or 'driver' (an external arm over the ros2_control topic "
-                            'interface)', choices=ARM_MODES), 'sim'),
-        _start(),
-        NodeParam(ParamSpec('loop_rate', _D, 'sim mode: wake-up rate of the loop thread that '
-                            'takes the arrived inputs and advances the stepper to the clock (the '
-                            'arm and controller still step at timing.dt and each input is applied '
-                            'at its arrival step); samples are published up to one period late, '
-                            'so keep the period well below the delays', 'Hz', low=1.0,
-                            high=100000.0), 250.0),
-        NodeParam(ParamSpec('controller_state_rate', _D, 'rate of controller_state; rounded to '
-                            'a whole number of joint_states periods', 'Hz', low=0.0,
-                            low_open=True, high=100000.0), CONTROLLER_STATE_RATE),
-        NodeParam(ParamSpec('driver_prediction_lead', _D, 'driver mode: before computing a '
-                            'command, the measured state is predicted with the arm model to '
-                            'when the command will act: its age plus this expected command '
-                            'transit; -1 = no prediction (control on the measurement as is)', 's',
-                            low=-1.0, high=0.1), 0.0005),
-        _topic('joint_states', 'arm state (published in sim mode, subscribed in driver mode)',
-               f'{s}/joint_states'),
-        _topic('remote_state', 'delayed state of the other side, from the channel',
-               f'{s}/remote_state'),
-        _topic('controller_state', 'controller state, Float64MultiArray (layout in the README)',
-               f'{s}/controller_state'),
-        _topic('command', 'effort command to the arm driver (driver mode)',
-               f'{s}/effort_controller/commands'),
-        *_qos(),
-        _stats(),
-    ]
-    if side is Side.MASTER:
-        params.append(_topic('operator_force', 'operator force on the master end effector '
-                             '(sim mode)', 'master/operator_force'))
-    return params
+def _spec(name: str, hint: object, decl: _Decl) -> ParamSpec:
+    base, optional = _unoptional(hint)
+    kind = _KINDS.get(base)
+    if kind is None:
+        raise TypeError(f'parameter {name}: unsupported field type {hint!r}')
+    if optional != (decl.sides != tuple(Side)):
+        raise TypeError(f'parameter {name}: a field limited to some sides is X | None, '
+                        'and only such a field')
+    return ParamSpec(name, kind, decl.description, decl.unit, decl.low, decl.high,
+                     decl.low_open, decl.high_open, choices=decl.choices)
 
 
-def arm_sim_params(side: Side) -> list[NodeParam]:
-    """Parameters of the stand-alone simulated arm of ``side``."""
-    s = side.value
-    params = [
-        _start(),
-        NodeParam(ParamSpec('loop_rate', _D, 'rate of the catch-up timer integrating the arm at '
-                            'timing.dt (every arriving command also catches up)', 'Hz', low=1.0,
-                            high=100000.0), 500.0),
-        NodeParam(ParamSpec('command_latency', _D, 'extra latency added to every received '
-                            'command before it acts (to measure the stability margin)', 's',
-                            low=0.0, high=1.0), 0.0),
-        NodeParam(ParamSpec('command_timeout', _D, 'a held command older than this is dropped '
-                            '(zero effort) until the next one, as a driver watchdog does; '
-                            '0 = hold forever', 's', low=0.0, high=10.0), 0.005),
-        _topic('joint_states', 'arm state published at timing.publish_rate', f'{s}/joint_states'),
-        _topic('command', 'effort command, std_msgs/Float64MultiArray [tau1, tau2]',
-               f'{s}/effort_controller/commands'),
-        *_qos(),
-        _stats(),
-    ]
-    if side is Side.MASTER:
-        params.append(_topic('operator_force', 'operator force on the end effector',
-                             'master/operator_force'))
-    return params
+def _default(decl: _Decl, side: Side | None) -> ParamValue:
+    if isinstance(decl.default, str) and '{side}' in decl.default:
+        if side is None:
+            raise TypeError(f'default {decl.default!r} needs a side')
+        return decl.default.format(side=side.value)
+    return decl.default
 
 
-def channel_params() -> list[NodeParam]:
-    """Parameters of the delay channel (the delays are the shared channel.* values)."""
-    return [
-        NodeParam(ParamSpec('delivery_lead', _D, 'the channel publishes a sample this much '
-                            'before stamp + T, compensating the one DDS hop from the channel to '
-                            'the receiver (measured median about 0.3 ms here), so that the '
-                            'delay measured at the receiver is centred on T', 's', low=0.0,
-                            high=0.01), 0.0003),
-        NodeParam(ParamSpec('input_poll_period', _D, 'longest time between two takes of the '
-                            'input samples by the delivery thread (it also takes them at every '
-                            'delivery); keep it well below the delays', 's', low=1e-5,
-                            high=0.1), 0.001),
-        NodeParam(ParamSpec('delivery_threads', _I, 'delivery threads, each pinned to its own '
-                            'CPU (at most one per CPU the process may use); all sleep to the '
-                            'same due times and the first awake publishes, so one stalled CPU '
-                            'does not hold a delivery up; 1 = one thread, not pinned', low=1,
-                            high=64), 2),
-        _topic('master_state', 'master joint_states (input of the forward line)',
-               'master/joint_states'),
-        _topic('slave_state', 'slave joint_states (input of the backward line)',
-               'slave/joint_states'),
-        _topic('to_slave', 'forward line output, delayed by channel.forward_delay',
-               'slave/remote_state'),
-        _topic('to_master', 'backward line output, delayed by channel.backward_delay',
-               'master/remote_state'),
-        *_qos(),
-        _stats(),
-    ]
+def _walk(cls: type[DataclassInstance], prefix: str = ''
+          ) -> list[tuple[str, dataclasses.Field[Any], object]]:
+    """(ROS name, field, annotation) of every field of ``cls``, groups included."""
+    hints = get_type_hints(cls)
+    return [(prefix + f.name, f, hints[f.name]) for f in dataclasses.fields(cls)]
 
 
-def operator_params() -> list[NodeParam]:
-    """Parameters of the operator node (the profile is the shared operator.* values)."""
-    return [
-        _start(),
-        NodeParam(ParamSpec('publish_rate', _D, 'rate of operator_force', 'Hz', low=0.0,
-                            low_open=True, high=100000.0), OPERATOR_FORCE_RATE),
-        NodeParam(ParamSpec('frame_id', _S, 'frame of the wrench (task space of the master)'),
-                  'master_base'),
-        _topic('operator_force', 'operator force, geometry_msgs/WrenchStamped',
-               'master/operator_force'),
-        *_qos(),
-        _stats(),
-    ]
+def node_params(cls: type[DataclassInstance], side: Side | None = None) -> list[NodeParam]:
+    """The parameters that a node with parameters ``cls`` declares (of ``side``, if it has one).
+
+    :raises TypeError: a field of ``cls`` is not a parameter this module can declare.
+    """
+    return _params(cls, side, '')
 
 
-def recorder_params() -> list[NodeParam]:
+def _params(cls: type[DataclassInstance], side: Side | None, prefix: str) -> list[NodeParam]:
+    out: list[NodeParam] = []
+    for name, f, hint in _walk(cls, prefix):
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+            out += _params(hint, side, name + '.')
+            continue
+        decl: _Decl | None = f.metadata.get(_DECL)
+        if decl is None:
+            raise TypeError(f'{cls.__name__}.{f.name} is neither a param() nor a group')
+        spec = _spec(name, hint, decl)
+        if side is None or side in decl.sides:
+            out.append(NodeParam(spec, _default(decl, side), decl.read_only))
+    return out
+
+
+def fill(cls: type[P], values: Mapping[str, ParamValue], prefix: str = '') -> P:
+    """The parameters ``cls`` filled from checked ``values`` (ROS name to value).
+
+    A name absent from ``values`` is a parameter not declared for this side: None.
+    String arrays become tuples (the dataclass is frozen all the way down).
+    """
+    kwargs: dict[str, object] = {}
+    for name, f, hint in _walk(cls, prefix):
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+            kwargs[f.name] = fill(hint, values, name + '.')
+            continue
+        value = values.get(name)
+        kwargs[f.name] = tuple(value) if isinstance(value, list) else value
+    return cls(**kwargs)
+
+
+# ---- parameters several nodes have ------------------------------------------------------------
+
+def _start_time() -> Any:
+    return param('ROS time of the scenario start t = 0, shared by all nodes of a run; 0 = when '
+                 'the node starts; -1 = idle until it is set at run time, once (teleop-launch '
+                 'sets it after discovery)', 0, unit='ns',
+                 low=-1, high=2**63 - 1, read_only=False)
+
+
+def _stats_file() -> Any:
+    return param("JSON file written at shutdown with the node's run statistics; '' = none", '')
+
+
+@dataclass(frozen=True, kw_only=True)
+class QosParams:
+    """``qos.*``: the QoS of a node's data topics."""
+
+    reliability: str = param('QoS reliability of the data topics', 'reliable',
+                             choices=RELIABILITIES)
+    depth: int = param('QoS history depth (keep last) of the data topics', 1000,
+                       unit='messages', low=1, high=100000)
+
+
+# ---- side node ------------------------------------------------------------------------------
+
+@dataclass(frozen=True, kw_only=True)
+class SideTopics:
+    """``topics.*`` of a side node."""
+
+    joint_states: str = param('arm state: published in sim mode, subscribed in driver mode',
+                              '{side}/joint_states')
+    remote_state: str = param('delayed state of the other side, from the channel',
+                              '{side}/remote_state')
+    controller_state: str = param('controller state, std_msgs/Float64MultiArray (its '
+                                  'layout label names the fields)', '{side}/controller_state')
+    command: str = param('driver mode: effort command to the arm driver',
+                         '{side}/effort_controller/commands')
+    operator_force: str | None = param('operator force on the master end effector',
+                                       'master/operator_force', sides=(Side.MASTER,))
+
+
+@dataclass(frozen=True, kw_only=True)
+class SideParams:
+    """Parameters of the side node (``master`` or ``slave``)."""
+
+    arm: str = param("arm backend: 'sim' (the built-in arm model, in this process) or 'driver' "
+                     '(an external arm over the ros2_control topic interface)', 'sim',
+                     choices=ARM_MODES)
+    start_time_ns: int = _start_time()
+    # The arm and controller step at timing.dt whatever this rate; an input is applied at the
+    # step at which it arrived, however late the loop takes it (docs/timing.md).
+    loop_rate: float = param('sim mode: wake-up rate of the loop; a sample is published up to '
+                             'one period after its stamp, so keep the period well below the '
+                             'delays', 250.0, unit='Hz', low=1.0, high=100000.0)
+    controller_state_rate: float = param('rate of controller_state, rounded to a whole number '
+                                         'of joint_states periods', CONTROLLER_STATE_RATE,
+                                         unit='Hz', low=0.0, low_open=True, high=100000.0)
+    # The prediction integrates the arm model under the torque it holds, over the measurement's
+    # age plus this lead (docs/driver.md).
+    driver_prediction_lead: float = param('driver mode: expected command transit; each '
+                                          'measurement is predicted to its age plus this lead '
+                                          'before the command is computed; -1 = no prediction',
+                                          0.0005, unit='s', low=-1.0, high=0.1)
+    topics: SideTopics
+    qos: QosParams
+    stats_file: str = _stats_file()
+
+
+# ---- stand-alone arm simulator --------------------------------------------------------------
+
+@dataclass(frozen=True, kw_only=True)
+class ArmSimTopics:
+    """``topics.*`` of the arm simulator."""
+
+    joint_states: str = param('arm state, published at timing.publish_rate',
+                              '{side}/joint_states')
+    command: str = param('effort command, std_msgs/Float64MultiArray [tau1, tau2]',
+                         '{side}/effort_controller/commands')
+    operator_force: str | None = param('operator force on the end effector',
+                                       'master/operator_force', sides=(Side.MASTER,))
+
+
+@dataclass(frozen=True, kw_only=True)
+class ArmSimParams:
+    """Parameters of the stand-alone simulated arm (``master_arm`` or ``slave_arm``)."""
+
+    start_time_ns: int = _start_time()
+    loop_rate: float = param('rate of the timer that integrates the arm up to the clock (at '
+                             'timing.dt; every command also does)', 500.0, unit='Hz', low=1.0,
+                             high=100000.0)
+    # Used to measure the latency the closed loop tolerates (docs/driver.md).
+    command_latency: float = param('latency added to every received command before it acts',
+                                   0.0, unit='s', low=0.0, high=1.0)
+    command_timeout: float = param('a held command older than this is dropped (zero effort) '
+                                   'until the next one, as a driver watchdog does; 0 = hold '
+                                   'forever', 0.005, unit='s', low=0.0, high=10.0)
+    topics: ArmSimTopics
+    qos: QosParams
+    stats_file: str = _stats_file()
+
+
+# ---- delay channel --------------------------------------------------------------------------
+
+@dataclass(frozen=True, kw_only=True)
+class ChannelTopics:
+    """``topics.*`` of the channel."""
+
+    master_state: str = param('master joint_states (input of the forward line)',
+                              'master/joint_states')
+    slave_state: str = param('slave joint_states (input of the backward line)',
+                             'slave/joint_states')
+    to_slave: str = param('forward line output, delayed by channel.forward_delay',
+                          'slave/remote_state')
+    to_master: str = param('backward line output, delayed by channel.backward_delay',
+                           'master/remote_state')
+
+
+@dataclass(frozen=True, kw_only=True)
+class ChannelParams:
+    """Parameters of the delay channel (the delays are the shared ``channel.*`` values)."""
+
+    # The default is the median hop from the channel to a receiver measured on the development
+    # machine, about 0.3 ms (docs/timing.md).
+    delivery_lead: float = param('a sample is published this much before stamp + T, so that '
+                                 'the delay measured at the receiver, one DDS hop later, is '
+                                 'centred on T', 0.0003, unit='s', low=0.0, high=0.01)
+    input_poll_period: float = param('longest time between two takes of the input samples '
+                                     '(they are also taken at every delivery); keep it well '
+                                     'below the delays', 0.001, unit='s', low=1e-5, high=0.1)
+    # All threads sleep to the same due times and the first one awake publishes, so that one
+    # stalled CPU does not hold a delivery up (docs/timing.md).
+    delivery_threads: int = param('delivery threads, each pinned to a CPU of its own (at most '
+                                  'one per CPU); 1 = one thread, not pinned', 2, low=1, high=64)
+    topics: ChannelTopics
+    qos: QosParams
+    stats_file: str = _stats_file()
+
+
+# ---- operator --------------------------------------------------------------------------------
+
+@dataclass(frozen=True, kw_only=True)
+class OperatorTopics:
+    """``topics.*`` of the operator node."""
+
+    operator_force: str = param('operator force, geometry_msgs/WrenchStamped',
+                                'master/operator_force')
+
+
+@dataclass(frozen=True, kw_only=True)
+class OperatorParams:
+    """Parameters of the operator node (the force profile is the shared ``operator.*``)."""
+
+    start_time_ns: int = _start_time()
+    publish_rate: float = param('rate of operator_force', OPERATOR_FORCE_RATE, unit='Hz',
+                                low=0.0, low_open=True, high=100000.0)
+    frame_id: str = param('frame of the wrench (task space of the master)', 'master_base')
+    topics: OperatorTopics
+    qos: QosParams
+    stats_file: str = _stats_file()
+
+
+# ---- recorder --------------------------------------------------------------------------------
+
+@dataclass(frozen=True, kw_only=True)
+class RecorderParams:
     """Parameters of the bag recorder."""
-    return [
-        NodeParam(ParamSpec('bag', _S, 'directory of the new bag (must not exist)'), ''),
-        NodeParam(ParamSpec('topics', Kind.STRING_ARRAY, 'topics to record'),
-                  list(RUN_TOPICS)),
-        NodeParam(ParamSpec('types', Kind.STRING_ARRAY, 'message type of each topic, same order '
-                            "('pkg/msg/Type')"), list(RUN_TOPICS.values())),
-        NodeParam(ParamSpec('custom_data', Kind.STRING_ARRAY, "entries 'key=value' stored in "
-                            "the bag metadata's custom_data"), ['']),
-        NodeParam(ParamSpec('take_rate', _D, 'rate at which the arrived messages are taken and '
-                            'written; qos.depth must hold what a topic receives in between',
-                            'Hz', low=1.0, high=10000.0), 100.0),
-        _start(),
-        *_qos(),
-        _stats(),
-    ]
+
+    bag: str = param('directory of the new bag (must not exist)', '')
+    topics: tuple[str, ...] = param('topics to record', list(RUN_TOPICS))
+    types: tuple[str, ...] = param("message type of each topic, same order ('pkg/msg/Type')",
+                                   list(RUN_TOPICS.values()))
+    # [''] rather than []: rclpy takes an empty list for a byte array.
+    custom_data: tuple[str, ...] = param("entries 'key=value' stored in the bag metadata's "
+                                         'custom_data', [''])
+    take_rate: float = param('rate at which the arrived messages are taken and written; '
+                             'qos.depth must hold what a topic receives in between', 100.0,
+                             unit='Hz', low=1.0, high=10000.0)
+    start_time_ns: int = _start_time()
+    qos: QosParams
+    stats_file: str = _stats_file()

@@ -1,4 +1,4 @@
-"""Declaring the parameter schema on an rclpy node.
+"""Declaring the parameters on an rclpy node, and the node's scenario start time.
 
 Every shared scenario parameter of ``teleop_core.schema.SCHEMA`` and every node-only parameter of
 :mod:`teleop_runtime.node_schema` becomes a ROS parameter with a ``ParameterDescriptor`` (its
@@ -23,14 +23,14 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from teleop_core.config import TeleopConfig, build_config
+from teleop_core.config import Side, TeleopConfig, build_config
 from teleop_core.errors import ConfigError
 from teleop_core.schema import SCHEMA, Kind, ParamSpec, ParamValue
 from teleop_runtime.errors import NodeConfigError
 from teleop_runtime.node_log import log
-from teleop_runtime.node_schema import NodeParam
+from teleop_runtime.node_schema import NodeParam, P, fill, node_params
 
-__all__ = ['StartTime', 'declare_node_params', 'declare_scenario', 'descriptor', 'validate_updates']
+__all__ = ['StartTime', 'declare_params', 'declare_scenario', 'descriptor', 'validate_updates']
 
 _ROS_TYPE = {
     Kind.DOUBLE: (ParameterType.PARAMETER_DOUBLE, Parameter.Type.DOUBLE),
@@ -96,11 +96,18 @@ def declare_scenario(node: Node, *, writable: Iterable[str] = ()) -> TeleopConfi
     return build_config(raw, source=f'parameters of node {node.get_fully_qualified_name()}')
 
 
-def declare_node_params(node: Node, params: Sequence[NodeParam]) -> dict[str, ParamValue]:
-    """Declare node-only parameters with their defaults and return their checked values.
+def declare_params(node: Node, cls: type[P], side: Side | None = None) -> P:
+    """Declare the node-only parameters ``cls`` on ``node``; return them filled and checked.
 
+    :param side: the node's side, for a node that has one (``{side}`` defaults, side-only
+        parameters).
     :raises NodeConfigError: a value is invalid; the message names the key, bound and value.
     """
+    return fill(cls, _declare_checked(node, node_params(cls, side)))
+
+
+def _declare_checked(node: Node, params: Sequence[NodeParam]) -> dict[str, ParamValue]:
+    """Declare ``params`` with their defaults and return their checked values."""
     out: dict[str, ParamValue] = {}
     for p in params:
         _declare(node, p.spec.name, p.default, descriptor(p.spec, read_only=p.read_only))

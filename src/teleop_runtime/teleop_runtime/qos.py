@@ -1,22 +1,22 @@
-"""QoS profiles of the teleop topics, from the nodes' ``qos.*`` parameters."""
+"""The QoS profile of a node's data topics, from its ``qos.*`` parameters."""
 
 from __future__ import annotations
 
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from teleop_runtime.errors import NodeConfigError
+from teleop_runtime.node_schema import QosParams
 
-__all__ = ['make_qos']
+__all__ = ['RELIABILITY', 'make_qos']
+
+RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
+               'best_effort': ReliabilityPolicy.BEST_EFFORT}
+"""The policy of each ``qos.reliability`` choice (:data:`node_schema.RELIABILITIES`)."""
 
 
-def make_qos(reliability: object, depth: object) -> QoSProfile:
-    """Keep-last profile of ``depth`` with the given reliability ('reliable' or 'best_effort')."""
-    if not isinstance(depth, int) or isinstance(depth, bool):
-        raise NodeConfigError(f"qos.depth must be an integer, got {depth!r}")
-    rel = {'reliable': ReliabilityPolicy.RELIABLE,
-           'best_effort': ReliabilityPolicy.BEST_EFFORT}.get(str(reliability))
-    if rel is None:
-        raise NodeConfigError(f"qos.reliability must be 'reliable' or 'best_effort', "
-                              f'got {reliability!r}')
+def make_qos(qos: QosParams) -> QoSProfile:
+    """Keep-last profile of ``qos.depth`` with reliability ``qos.reliability``.
+
+    The values were checked when declared (a choice, a depth in range).
+    """
     return QoSProfile(  # type: ignore[no-untyped-call]
-        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=rel)
+        history=HistoryPolicy.KEEP_LAST, depth=qos.depth, reliability=RELIABILITY[qos.reliability])

@@ -1,0 +1,23 @@
+"""The QoS profile of the qos.* parameters (no DDS)."""
+
+from __future__ import annotations
+
+import pytest
+from rclpy.qos import HistoryPolicy, ReliabilityPolicy
+
+from teleop_runtime.node_schema import RELIABILITIES, QosParams
+from teleop_runtime.qos import make_qos
+
+
+@pytest.mark.parametrize(('choice', 'policy'), [('reliable', ReliabilityPolicy.RELIABLE),
+                                                ('best_effort', ReliabilityPolicy.BEST_EFFORT)])
+def test_every_reliability_choice_gives_its_policy(choice: str, policy: object) -> None:
+    profile = make_qos(QosParams(reliability=choice, depth=7))
+    assert profile.reliability == policy
+    assert profile.history == HistoryPolicy.KEEP_LAST
+    assert profile.depth == 7
+
+
+def test_every_declared_choice_has_a_policy() -> None:
+    for choice in RELIABILITIES:
+        make_qos(QosParams(reliability=choice, depth=1))
