@@ -67,3 +67,20 @@ def test_bag_is_closed_cleanly_and_complete(tmp_path: Path, sig: int, domain: in
         qos = topic['topic_metadata']['offered_qos_profiles']
         assert qos
         assert qos[0]['reliability'] == 'reliable'
+
+
+@pytest.mark.parametrize(('params', 'name'), [
+    (['topics:=["/a"]', 'types:=["no_such_pkg/msg/Nope"]'], 'types'),
+    (['topics:=["/a", "/b"]', 'types:=["sensor_msgs/msg/JointState"]'], 'topics'),
+])
+def test_a_bad_recording_setup_is_refused_before_the_bag_exists(
+        tmp_path: Path, params: list[str], name: str) -> None:
+    """Exit code 2 with a message naming the parameter, and no bag directory left behind."""
+    bag = tmp_path / 'bag'
+    rec = Proc('recorder', node_argv('teleop_recorder.recorder', f'bag:={bag}', *params,
+                                     config=None), tmp_path / 'rec.log')
+    with processes([rec], 58):
+        code = rec.wait(30.0)
+    assert code == 2, rec.output()
+    assert f"'{name}'" in rec.output()
+    assert not bag.exists()

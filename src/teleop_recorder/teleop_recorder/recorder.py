@@ -13,6 +13,7 @@ it) what has arrived is taken a last time, then the bag is closed (chunk index a
 from __future__ import annotations
 
 import contextlib
+import importlib
 import os
 import threading
 import time
@@ -62,10 +63,18 @@ def _check(p: RecorderParams) -> None:
 
 
 def _msg_class(name: str) -> type:
-    pkg, kind, typ = name.split('/')
-    module = __import__(f'{pkg}.{kind}', fromlist=[typ])
-    cls = getattr(module, typ)
-    assert isinstance(cls, type)
+    """The message class of a ``types`` entry ``'pkg/msg/Type'``.
+
+    :raises NodeConfigError: not of that form, or no such message type is installed.
+    """
+    try:
+        pkg, kind, typ = name.split('/')
+        cls = getattr(importlib.import_module(f'{pkg}.{kind}'), typ)
+    except (ValueError, ImportError, AttributeError) as exc:
+        raise NodeConfigError(f"parameter 'types': {name!r} is not an installed message type "
+                              f"('pkg/msg/Type')") from exc
+    if not isinstance(cls, type):
+        raise NodeConfigError(f"parameter 'types': {name!r} is not a message type")
     return cls
 
 
@@ -77,12 +86,13 @@ class RecorderNode(Node):
         self.params = p = declare_params(self, RecorderParams)
         self._cpu = CpuClock()
         _check(p)
+        classes = [_msg_class(t) for t in p.types]  # before the bag exists, so none is left
         self.writer = self._open_bag(p)
         self._open = True
         # Recorded in the metadata at close, so that reports know the scenario window.
         self._start = StartTime(self, p.start_time_ns)
         self._inbox = Inbox(self, time.time_ns)
-        self._taps = self._subscribe(p)
+        self._taps = self._subscribe(p, classes)
         self._pending: deque[tuple[Connection, int, bytes]] = deque()
         self._wake = threading.Event()
         self._writing = True
@@ -102,13 +112,13 @@ class RecorderNode(Node):
         writer.open()
         return writer
 
-    def _subscribe(self, p: RecorderParams) -> list[tuple[Tap, Connection]]:
+    def _subscribe(self, p: RecorderParams, classes: list[type]) -> list[tuple[Tap, Connection]]:
         """One batch-taken subscription and one bag connection per recorded topic."""
         qos = make_qos(p.qos)
         store = get_typestore(Stores.ROS2_JAZZY)
         out = []
-        for topic, typ in zip(p.topics, p.types, strict=True):
-            tap = self._inbox.subscribe(_msg_class(typ), topic, qos)
+        for topic, typ, cls in zip(p.topics, p.types, classes, strict=True):
+            tap = self._inbox.subscribe(cls, topic, qos)
             conn = self.writer.add_connection(tap.topic, typ, typestore=store,
                                               offered_qos_profiles=[_bag_qos(qos)])
             out.append((tap, conn))

@@ -1,4 +1,4 @@
-"""Errors of the ROS layer (all built on the built-in errors)."""
+"""Errors of the ROS layer: a refused node parameter, and the launcher's (start-up, DDS profile)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""The standard ``main()`` of every teleop node: init, spin, clean shutdown on SIGINT/SIGTERM."""
+"""What every teleop node's ``main()`` runs, and its worker threads.
+
+:func:`run_node`: real-time priority, init, spin, clean shutdown on SIGINT/SIGTERM, exit code.
+:class:`NodeThread`: a node's worker thread, whose error ends the node.
+"""
 
 from __future__ import annotations
 
