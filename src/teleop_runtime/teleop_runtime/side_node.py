@@ -1,10 +1,12 @@
 """The side node: one implementation for the master and the slave, with two arm backends.
 
 The arm and its controller step together at ``timing.dt``; the loop between them never waits on
-DDS (docs/timing.md). This module holds what both backends share: the parameters, the stepper,
-the inputs (remote samples and, on the master, the operator force, each taken with the time DDS
-received it, :mod:`teleop_runtime.inbox`), ``<side>/controller_state`` (std_msgs/Float64MultiArray,
-layout :data:`CONTROLLER_STATE_FIELDS`), the statistics and the shutdown.
+DDS, because a sampled controller needs a period below about 2 lambda_min(M) / k (1.3 ms at
+k = 100, 0.4 ms at k = 300; docs/driver.md). This module holds what both backends share: the
+parameters, the stepper, the inputs (remote samples and, on the master, the operator force, each
+taken with the time DDS received it, :mod:`teleop_runtime.inbox`), ``<side>/controller_state``
+(std_msgs/Float64MultiArray, layout :data:`CONTROLLER_STATE_FIELDS`), the statistics and the
+shutdown.
 
 The backend (parameter ``arm``) moves the stepper:
 
