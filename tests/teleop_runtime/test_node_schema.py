@@ -83,6 +83,7 @@ def test_every_shared_parameter_gets_a_faithful_descriptor(spec: ParamSpec) -> N
 @pytest.mark.parametrize('param', ALL_NODE_PARAMS, ids=[p.spec.name for p in ALL_NODE_PARAMS])
 def test_node_parameter_defaults_pass_their_own_spec(param: NodeParam) -> None:
     """Every default is valid, so a node runs without a section of its own."""
+    assert isinstance(param, NodeParam)
     param.spec.check(param.default)
 
 
