@@ -1,4 +1,8 @@
-"""The standard ``main()`` of every teleop node: init, spin, clean shutdown on SIGINT/SIGTERM."""
+"""What every teleop node's ``main()`` runs, and its worker threads.
+
+:func:`run_node`: real-time priority, init, spin, clean shutdown on SIGINT/SIGTERM, exit code.
+:class:`NodeThread`: a node's worker thread, whose error ends the node.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,6 @@ import os
 import sys
 import threading
 from collections.abc import Callable, Sequence
-from typing import Protocol
 
 import rclpy
 from rclpy.context import Context
@@ -23,7 +26,6 @@ from teleop_runtime.node_log import log
 
 __all__ = [
     'RT_PRIORITY_ENV',
-    'ClosableNode',
     'NodeThread',
     'RCLError',
     'apply_realtime_priority',
@@ -92,13 +94,6 @@ class NodeThread(threading.Thread):
             if not finished:
                 self.failure = f'thread {self.name!r} stopped on an error (traceback above)'
                 try_shutdown(context=self._context)
-
-
-class ClosableNode(Protocol):
-    """A node with a ``close()`` that flushes its output (statistics, bag) before destruction."""
-
-    def close(self) -> None:
-        """Flush and release what the node holds."""
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
