@@ -22,7 +22,6 @@ cvxpy Parameters (DPP), so the problem is compiled once per (n, r, N) and reused
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -32,6 +31,7 @@ import numpy as np
 from scipy import linalg
 
 from teleop_lmi.errors import LmiInputError
+from teleop_lmi.solve import SOLVER, cpx, solve_ladder, solved_value
 
 __all__ = [
     'DecayLmi',
@@ -51,7 +51,6 @@ feasible point, so this bounds the problem; tr P alone does not); a certificate 
 status optimal, and the numpy eigenvalues of the rebuilt matrices strictly on the right side
 of zero."""
 
-SOLVER = 'CLARABEL'
 SOLVER_LADDER: tuple[dict[str, float], ...] = (
     {'static_regularization_constant': 1e-7, 'max_threads': 1},
     {'max_threads': 1},
@@ -59,16 +58,6 @@ SOLVER_LADDER: tuple[dict[str, float], ...] = (
 )
 """Clarabel settings tried in turn while the status is neither optimal nor infeasible. The default
 static regularization (1e-8) sometimes fails on the first KKT factorization of eq. BL."""
-
-_FINAL = (cp.OPTIMAL, cp.INFEASIBLE)
-
-_cpx: Any = cp
-"""cvxpy's atoms (bmat, vstack, trace, abs) and Problem.solve carry no type hints."""
-
-
-def _solve_untyped(prob: cp.Problem, **kwargs: Any) -> None:
-    solve: Any = prob.solve
-    solve(**kwargs)
 
 
 def legendre_derivative(k: int) -> np.ndarray:
@@ -276,21 +265,8 @@ def _sym(x: Any) -> np.ndarray:
 
 
 def _run(prob: cp.Problem, t: cp.Variable) -> tuple[str, float | None]:
-    status = 'not_run'
-    for options in SOLVER_LADDER:
-        try:
-            with warnings.catch_warnings():
-                warnings.filterwarnings('ignore', message='Solution may be inaccurate')
-                _solve_untyped(prob, solver=SOLVER, warm_start=False, **options)
-        except cp.SolverError:
-            status = 'solver_error'
-            continue
-        status = str(prob.status)
-        if status in _FINAL:
-            break
-    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or t.value is None:
-        return status, None
-    return status, float(t.value)
+    status = solve_ladder(prob, SOLVER_LADDER)
+    return status, solved_value(status, t)
 
 
 Compiled = tuple[cp.Problem, dict[str, cp.Parameter], dict[str, cp.Variable]]
@@ -310,14 +286,14 @@ def _delay_problem(n: int, r: int, order: int) -> Compiled:
     hcfx = cp.Parameter((r, dim))
     invh = cp.Parameter(nonneg=True)
     h = cp.Parameter(nonneg=True)
-    f_eta = _cpx.vstack([fx] + [invh * gam[k] for k in range(order)])
+    f_eta = cpx.vstack([fx] + [invh * gam[k] for k in range(order)])
     cross = g_eta.T @ p @ f_eta
     cy = c @ e_w
     phi = cross + cross.T + cy.T @ s @ cy - e_yh.T @ s @ e_yh
     for k in range(order + 1):
         phi = phi - (2 * k + 1) * (gam[k].T @ rm @ gam[k])
     rf = rm @ hcfx
-    big = _cpx.bmat([[phi, rf.T], [rf, -rm]])
+    big = cpx.bmat([[phi, rf.T], [rf, -rm]])
     big = 0.5 * (big + big.T)
     pos: Any = p
     if order:
@@ -326,10 +302,10 @@ def _delay_problem(n: int, r: int, order: int) -> Compiled:
             row: list[Any] = [np.zeros((r, n))]
             row += [(2 * i + 1) * h * s if j == i else np.zeros((r, r)) for j in range(order)]
             blocks.append(row)
-        pos = p + _cpx.bmat(blocks)
+        pos = p + cpx.bmat(blocks)
     pos = 0.5 * (pos + pos.T)
     cons = [big << -t * np.eye(big.shape[0]), pos >> t * np.eye(n + r * order), s >> 0,
-            _cpx.trace(pos) + _cpx.trace(s) + _cpx.trace(rm) == 1.0]
+            cpx.trace(pos) + cpx.trace(s) + cpx.trace(rm) == 1.0]
     prob = cp.Problem(cp.Maximize(t), cons)
     return prob, {'fx': fx, 'hcfx': hcfx, 'invh': invh, 'h': h}, {'p': p, 's': s, 'r': rm, 't': t}
 
@@ -340,6 +316,6 @@ def _free_problem(n: int) -> Compiled:
     t = cp.Variable()
     a = cp.Parameter((n, n))
     lyap = a.T @ p + p @ a
-    cons = [0.5 * (lyap + lyap.T) << -t * np.eye(n), p >> t * np.eye(n), _cpx.trace(p) == 1.0]
+    cons = [0.5 * (lyap + lyap.T) << -t * np.eye(n), p >> t * np.eye(n), cpx.trace(p) == 1.0]
     prob = cp.Problem(cp.Maximize(t), cons)
     return prob, {'a': a}, {'p': p, 't': t}

@@ -5,7 +5,7 @@ Decision variables: :math:`Q_m, Q_s, R_m, R_s \succ 0` and free matrices
 :math:`B_h, B_e` (the impedance dampings, as :math:`b I`), :math:`\Lambda_m = \Lambda_s`,
 :math:`T_m, T_s`. Strict inequalities are imposed as ``<< -EPS I`` and ``>> EPS I``.
 
-The condition can never hold (PAPER_NOTES; stability.md, section 1): for
+The condition can never hold (docs/paper.md; docs/stability.md, section 1): for
 :math:`x = [0; \Lambda e; 0; e]` the printed blocks give
 :math:`x^T\Theta_m x = (\Lambda e)^T S_s (\Lambda e) > 0` for every choice of the decision
 variables, because the injected residual :math:`\Pi_m` (eq:residuals) vanishes there.
@@ -13,7 +13,6 @@ variables, because the injected residual :math:`\Pi_m` (eq:residuals) vanishes t
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -22,6 +21,8 @@ import cvxpy as cp
 import numpy as np
 
 from teleop_core.config import TeleopConfig
+from teleop_lmi.paper_table import PAPER_TABLE
+from teleop_lmi.solve import cpx, solve_ladder, solved_value
 
 __all__ = [
     'EPS',
@@ -38,27 +39,30 @@ EPS = 1e-6
 BOUND = 1e3
 """Entry bound on the free matrices in the margin problem (keeps the maximum finite)."""
 
-PAPER_TABLE: tuple[tuple[float, float, str], ...] = (
-    (0.05, 442.1, 'Feasible'),
-    (0.10, 330.6, 'Feasible'),
-    (0.15, 209.2, 'Feasible'),
-    (0.20, 107.1, 'Feasible'),
-    (0.256, 0.0, 'Boundary of feasibility'),
-    (0.30, -0.26, 'Infeasible'),
+SOLVER_LADDER: tuple[dict[str, float], ...] = (
+    {},
+    {'static_regularization_constant': 1e-7},
+    {'static_regularization_constant': 1e-6},
 )
-"""tab:LMI_feasibility: (T, -lambda_max(Theta) as printed, status as printed)."""
-
-_cpx: Any = cp
-"""cvxpy's atoms (bmat, vstack, trace, abs) and Problem.solve carry no type hints."""
+"""Clarabel settings tried in turn: the defaults, then more static regularization."""
 
 
-def _solve_untyped(prob: cp.Problem, **kwargs: Any) -> None:
-    solve: Any = prob.solve
-    solve(**kwargs)
+def _theta_rows(k: float, b: float, lam: np.ndarray, t_other: float, *, q_own: Any,
+                q_other: Any, r_other: Any, n1: Any, n2: Any, n3: Any) -> list[list[Any]]:
+    """The 4x4 blocks of eq:Theta-m, for numpy arrays or cvxpy variables alike.
 
-
-def _he(x: np.ndarray) -> np.ndarray:
-    return np.asarray(x + x.T, dtype=float)
+    For Theta_m: ``q_own`` = Q_m, ``q_other`` = Q_s, ``r_other`` = R_s, ``t_other`` = T_m, so
+    that S_s = Q_s + T_m R_s (Theta_s is the same with the slave's data and L_i).
+    """
+    eye = np.eye(lam.shape[0])
+    s_other = q_other + t_other * r_other
+    he_n3_lam = n3.T @ lam + (n3.T @ lam).T
+    return [
+        [-(k + b) * eye - (n2 + n2.T), -n1 - n2.T, n2.T, n2.T @ lam - n3],
+        [(-n1 - n2.T).T, s_other - (n1 + n1.T), n1.T, n1.T @ lam - n3],
+        [n2, n1, -q_own, n3],
+        [(n2.T @ lam - n3).T, (n1.T @ lam - n3).T, n3.T, he_n3_lam],
+    ]
 
 
 def theta_blocks(k: float, b: float, lam: np.ndarray, t_other: float, *, q_own: np.ndarray,
@@ -69,20 +73,13 @@ def theta_blocks(k: float, b: float, lam: np.ndarray, t_other: float, *, q_own: 
     For Theta_m: ``q_own`` = Q_m, ``q_other`` = Q_s, ``r_other`` = R_s, ``t_other`` = T_m,
     so that S_s = Q_s + T_m R_s.
     """
-    n = lam.shape[0]
-    eye = np.eye(n)
-    s_other = q_other + t_other * r_other
-    th = np.block([
-        [-(k * eye + b * eye) - _he(n2), -n1 - n2.T, n2.T, n2.T @ lam - n3],
-        [(-n1 - n2.T).T, s_other - _he(n1), n1.T, n1.T @ lam - n3],
-        [n2, n1, -q_own, n3],
-        [(n2.T @ lam - n3).T, (n1.T @ lam - n3).T, n3.T, _he(n3.T @ lam)],
-    ])
-    return np.asarray(0.5 * (th + th.T), dtype=float)
+    th = np.block(_theta_rows(k, b, lam, t_other, q_own=q_own, q_other=q_other,
+                              r_other=r_other, n1=n1, n2=n2, n3=n3))
+    return _sym(th)
 
 
 def witness(lam: np.ndarray, e: np.ndarray | None = None) -> np.ndarray:
-    """X = [r; v; w; e] = [0; Lambda e; 0; e] of PAPER_NOTES (default e = [1, 0])."""
+    """X = [r; v; w; e] = [0; Lambda e; 0; e], the witness of docs/paper.md (default e = [1, 0])."""
     n = lam.shape[0]
     e = np.eye(n)[0] if e is None else np.asarray(e, dtype=float)
     return np.concatenate([np.zeros(n), lam @ e, np.zeros(n), e])
@@ -110,42 +107,25 @@ class PaperResult:
     """(Lambda e)^T S_s (Lambda e) / |x|^2, the value the identity predicts."""
 
 
-def _variables() -> dict[str, cp.Variable]:
-    out = {name: cp.Variable((2, 2), symmetric=True) for name in ('qm', 'qs', 'rm', 'rs')}
-    out.update({name: cp.Variable((2, 2)) for name in ('n1', 'n2', 'n3', 'l1', 'l2', 'l3')})
-    return out
+@dataclass(frozen=True)
+class _Data:
+    """The data of eq:lmi: gain k, dampings B_h and B_e, Lambda, delays T_m and T_s."""
 
+    k: float
+    bh: float
+    be: float
+    lam: np.ndarray
+    tm: float
+    ts: float
 
-def _theta_expr(k: float, b: float, lam: np.ndarray, t_other: float, *, q_own: cp.Variable,
-                q_other: cp.Variable, r_other: cp.Variable, n1: cp.Variable, n2: cp.Variable,
-                n3: cp.Variable) -> cp.Expression:
-    eye = np.eye(2)
-    s_other = q_other + t_other * r_other
-    th = _cpx.bmat([
-        [-(k + b) * eye - (n2 + n2.T), -n1 - n2.T, n2.T, n2.T @ lam - n3],
-        [(-n1 - n2.T).T, s_other - (n1 + n1.T), n1.T, n1.T @ lam - n3],
-        [n2, n1, -q_own, n3],
-        [(n2.T @ lam - n3).T, (n1.T @ lam - n3).T, n3.T, n3.T @ lam + lam @ n3],
-    ])
-    sym: cp.Expression = 0.5 * (th + th.T)
-    return sym
-
-
-def _solve(prob: cp.Problem) -> str:
-    """Solve with Clarabel, retrying with more static regularization on a solver failure."""
-    status = 'solver_error'
-    for options in ({}, {'static_regularization_constant': 1e-7},
-                    {'static_regularization_constant': 1e-6}):
-        try:
-            with warnings.catch_warnings():
-                warnings.filterwarnings('ignore', message='Solution may be inaccurate')
-                _solve_untyped(prob, solver='CLARABEL', warm_start=False, **options)
-        except cp.SolverError:
-            continue
-        status = str(prob.status)
-        if status in (cp.OPTIMAL, cp.INFEASIBLE):
-            break
-    return status
+    @classmethod
+    def of(cls, config: TeleopConfig, tm: float | None, ts: float | None) -> _Data:
+        """The data of ``config``, with the delays replaced where given."""
+        return cls(k=config.controller.k, bh=config.master.impedance.damping,
+                   be=config.slave.impedance.damping,
+                   lam=config.controller.sliding_lambda * np.eye(2),
+                   tm=config.forward_delay if tm is None else float(tm),
+                   ts=config.backward_delay if ts is None else float(ts))
 
 
 def paper_condition(config: TeleopConfig, *, forward_delay: float | None = None,
@@ -156,40 +136,52 @@ def paper_condition(config: TeleopConfig, *, forward_delay: float | None = None,
     condition really gives for the paper's -lambda_max(Theta) column). Never raises on
     infeasibility.
     """
-    tm = config.forward_delay if forward_delay is None else float(forward_delay)
-    ts = config.backward_delay if backward_delay is None else float(backward_delay)
-    k = config.controller.k
-    bh, be = config.master.impedance.damping, config.slave.impedance.damping
-    lam = config.controller.sliding_lambda * np.eye(2)
+    data = _Data.of(config, forward_delay, backward_delay)
+    status, feasible = _strict_verdict(data)
+    margin_status, margin, point = _best_margin(data)
+    max_eig = wval = wbound = None
+    if point is not None:
+        max_eig = _max_eig(data, point)
+        wval, wbound = _witness_values(data, point)
+    return PaperResult(data.tm, data.ts, feasible, status, margin, margin_status, max_eig, wval,
+                       wbound)
+
+
+def _variables() -> dict[str, cp.Variable]:
+    out = {name: cp.Variable((2, 2), symmetric=True) for name in ('qm', 'qs', 'rm', 'rs')}
+    out.update({name: cp.Variable((2, 2)) for name in ('n1', 'n2', 'n3', 'l1', 'l2', 'l3')})
+    return out
+
+
+def _constraints(d: _Data, v: Mapping[str, cp.Variable], t: Any) -> list[Any]:
+    """Theta_m, Theta_s << -t I and Q_m, Q_s, R_m, R_s >> EPS I."""
     eye2, eye8 = np.eye(2), np.eye(8)
-    data = _Data(k, bh, be, lam, tm, ts)
+    thetas = [cpx.bmat(_theta_rows(d.k, d.bh, d.lam, d.tm, **_side_vars(v, 'master'))),
+              cpx.bmat(_theta_rows(d.k, d.be, d.lam, d.ts, **_side_vars(v, 'slave')))]
+    neg = [0.5 * (th + th.T) << -t * eye8 for th in thetas]
+    return [*neg, *(v[name] >> EPS * eye2 for name in ('qm', 'qs', 'rm', 'rs'))]
 
+
+def _values(v: Mapping[str, cp.Variable]) -> dict[str, np.ndarray]:
+    return {name: np.asarray(x.value) for name, x in v.items()}
+
+
+def _strict_verdict(d: _Data) -> tuple[str, bool]:
+    """(status, feasible) of the strict problem; feasible needs the numpy eigenvalues too."""
     v = _variables()
-    th_m = _theta_expr(k, bh, lam, tm, **_side_vars(v, 'master'))
-    th_s = _theta_expr(k, be, lam, ts, **_side_vars(v, 'slave'))
-    pos = [v[name] >> EPS * eye2 for name in ('qm', 'qs', 'rm', 'rs')]
-    strict = cp.Problem(cp.Minimize(0), [th_m << -EPS * eye8, th_s << -EPS * eye8, *pos])
-    status = _solve(strict)
-    feasible = False
-    if status == cp.OPTIMAL:
-        nums = {name: np.asarray(x.value) for name, x in v.items()}
-        feasible = _max_eig(data, nums) < 0.0
+    status = solve_ladder(cp.Problem(cp.Minimize(0), _constraints(d, v, EPS)), SOLVER_LADDER)
+    return status, status == cp.OPTIMAL and _max_eig(d, _values(v)) < 0.0
 
+
+def _best_margin(d: _Data) -> tuple[str, float | None, dict[str, np.ndarray] | None]:
+    """(status, margin, solver's point) of the margin problem (entries bounded by BOUND)."""
     v = _variables()
     t = cp.Variable()
-    th_m = _theta_expr(k, bh, lam, tm, **_side_vars(v, 'master'))
-    th_s = _theta_expr(k, be, lam, ts, **_side_vars(v, 'slave'))
-    pos = [v[name] >> EPS * eye2 for name in ('qm', 'qs', 'rm', 'rs')]
-    box = [_cpx.abs(x) <= BOUND for x in v.values()]
-    margin_prob = cp.Problem(cp.Maximize(t), [th_m << -t * eye8, th_s << -t * eye8, *pos, *box])
-    margin_status = _solve(margin_prob)
-    margin = max_eig = wval = wbound = None
-    if margin_status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and t.value is not None:
-        margin = float(t.value)
-        nums = {name: np.asarray(x.value) for name, x in v.items()}
-        max_eig = _max_eig(data, nums)
-        wval, wbound = _witness_values(data, nums)
-    return PaperResult(tm, ts, feasible, status, margin, margin_status, max_eig, wval, wbound)
+    box = [cpx.abs(x) <= BOUND for x in v.values()]
+    status = solve_ladder(cp.Problem(cp.Maximize(t), [*_constraints(d, v, t), *box]),
+                          SOLVER_LADDER)
+    margin = solved_value(status, t)
+    return status, margin, None if margin is None else _values(v)
 
 
 def _sym(x: np.ndarray) -> np.ndarray:
@@ -203,16 +195,6 @@ def _side_vars(v: Mapping[str, Any], side: str) -> dict[str, Any]:
                 'n2': v['n2'], 'n3': v['n3']}
     return {'q_own': v['qs'], 'q_other': v['qm'], 'r_other': v['rm'], 'n1': v['l1'],
             'n2': v['l2'], 'n3': v['l3']}
-
-
-@dataclass(frozen=True)
-class _Data:
-    k: float
-    bh: float
-    be: float
-    lam: np.ndarray
-    tm: float
-    ts: float
 
 
 def _numeric(v: dict[str, np.ndarray], side: str) -> dict[str, Any]:
