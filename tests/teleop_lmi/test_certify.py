@@ -16,6 +16,8 @@ from teleop_lmi.decay_lmi import DecayLmi
 from teleop_lmi.errors import LmiInputError
 from teleop_lmi.linear_loop import linear_loop
 
+from ..teleop_core.cli.loaded_modules import heavy_modules_loaded_by
+
 
 def _at(config: TeleopConfig, delay: float) -> TeleopConfig:
     return config.with_overrides(**{'channel.forward_delay': delay,
@@ -149,3 +151,23 @@ def test_equilibrium_error_is_a_config_error() -> None:
     from teleop_lmi.errors import EquilibriumError
 
     assert issubclass(EquilibriumError, ConfigError)
+
+
+@pytest.mark.parametrize(('argv', 'code'), [
+    (['--help'], 0),
+    (['certify', '--help'], 0),
+    (['certify', '--config', 'missing.yaml'], 2),
+    (['sweep', '--config', 'config/teleop.yaml', '--delays', 'abc'], 2),
+])
+def test_help_and_bad_input_do_not_load_the_solvers(argv: list[str], code: int) -> None:
+    """--help and bad input answer without cvxpy, scipy or numba (each costs a second or so)."""
+    assert heavy_modules_loaded_by('teleop_lmi.cli', argv) == (code, set())
+
+
+def test_certify_does_load_the_solvers() -> None:
+    """The other side: a real certificate needs cvxpy, and nothing draws a figure."""
+    code, heavy = heavy_modules_loaded_by('teleop_lmi.cli', ['certify', '--config',
+                                                             'config/teleop.yaml'])
+    assert code == 0
+    assert {'cvxpy', 'scipy'} <= heavy
+    assert 'matplotlib' not in heavy

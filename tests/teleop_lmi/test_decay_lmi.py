@@ -7,9 +7,10 @@ import pytest
 from numpy.polynomial import legendre
 
 from teleop_core.config import TeleopConfig
-from teleop_lmi.certify import exact_decay_rate, lmi_decay_rate
-from teleop_lmi.decay_lmi import DecayLmi, gamma_rows, lmi_blocks, realize
+from teleop_lmi.certificate import exact_decay_rate, lmi_decay_rate
+from teleop_lmi.decay_lmi import DecayLmi, lmi_blocks, realize
 from teleop_lmi.errors import LmiInputError
+from teleop_lmi.legendre import gamma_rows
 from teleop_lmi.linear_loop import linear_loop
 from teleop_lmi.spectrum import rightmost_roots
 

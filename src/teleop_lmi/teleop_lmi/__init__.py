@@ -1,16 +1,30 @@
-"""Offline delay certificate for the teleoperation loop (issue 3).
+"""Offline delay certificate for the teleoperation loop (docs/stability.md).
 
 ``certify(config)`` returns a :class:`Certificate`: the configured delays are certified when a
 sound, delay-dependent LMI proves the nominal linear loop decays at least at
 ``config.min_decay_rate``; the exact decay rate from the characteristic roots is reported next
 to it, and the paper's printed condition (eq:lmi) is available for comparison only.
-See docs/stability.md.
+
+The certificate's names load on first use (they import cvxpy, scipy and numba, over a
+second), so that ``import teleop_lmi`` and ``teleop-lmi --help`` stay cheap.
 """
 
 from __future__ import annotations
 
-from teleop_lmi.certify import Certificate, MaxDelay, SweepRow, certify, max_delay, sweep
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from teleop_lmi.errors import EquilibriumError, LmiError, LmiInputError
+
+if TYPE_CHECKING:
+    from teleop_lmi.certificate import (
+        Certificate,
+        MaxDelay,
+        SweepRow,
+        certify,
+        max_delay,
+        sweep,
+    )
 
 __all__ = [
     'Certificate',
@@ -23,3 +37,15 @@ __all__ = [
     'max_delay',
     'sweep',
 ]
+
+_LAZY = frozenset({'Certificate', 'MaxDelay', 'SweepRow', 'certify', 'max_delay', 'sweep'})
+
+
+def __getattr__(name: str) -> Any:
+    """Load a name of :mod:`teleop_lmi.certificate` on first access (PEP 562)."""
+    if name not in _LAZY:
+        msg = f'module {__name__!r} has no attribute {name!r}'
+        raise AttributeError(msg)
+    value = getattr(importlib.import_module('teleop_lmi.certificate'), name)
+    globals()[name] = value
+    return value

@@ -1,4 +1,4 @@
-"""``teleop-lmi``: certify the configured delays before launch (issue 3).
+"""``teleop-lmi``: certify the configured delays before launch (docs/stability.md).
 
 Subcommands (all take ``--config``, ``--gains NAME``, ``--set name=value`` and ``--json``):
 
@@ -8,6 +8,8 @@ Subcommands (all take ``--config``, ``--gains NAME``, ``--set name=value`` and `
 * ``max-delay``: the largest T_m = T_s with decay rate >= lmi.min_decay_rate, LMI and exact;
 * ``simcheck``: the decay of a small perturbation in the nonlinear simulator against the exact
   rate.
+
+The solvers load only once a command runs, so that ``--help`` and bad input answer at once.
 """
 
 from __future__ import annotations
@@ -20,9 +22,9 @@ from typing import Any
 
 from teleop_core.config import TeleopConfig, load_config, parse_override
 from teleop_core.errors import ConfigError
-from teleop_lmi.certify import LEGENDRE_ORDER, certify, max_delay, sweep
 from teleop_lmi.errors import EquilibriumError
-from teleop_lmi.paper_lmi import PAPER_TABLE
+from teleop_lmi.legendre import LEGENDRE_ORDER
+from teleop_lmi.paper_table import PAPER_TABLE
 
 __all__ = ['main']
 
@@ -78,6 +80,8 @@ def _emit(payload: dict[str, Any], text: str, as_json: bool) -> None:
 
 
 def _cmd_certify(cfg: TeleopConfig, args: argparse.Namespace) -> int:
+    from teleop_lmi.certificate import certify
+
     cert = certify(cfg, condition=args.condition, order=args.order)
     payload = cert.to_dict()
     payload.pop('paper', None)
@@ -101,7 +105,10 @@ def _cmd_certify(cfg: TeleopConfig, args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(cfg: TeleopConfig, args: argparse.Namespace) -> int:
-    rows = sweep(cfg, _delays(args.delays), order=args.order)
+    delays = _delays(args.delays)  # bad input is refused before the solvers load
+    from teleop_lmi.certificate import sweep
+
+    rows = sweep(cfg, delays, order=args.order)
     table = {row[0]: row for row in PAPER_TABLE}
     out = []
     lines = [f'gains {cfg.gains}, T_m = T_s = T; paper margin = max min(-lambda_max(Theta_m), '
@@ -122,6 +129,8 @@ def _cmd_sweep(cfg: TeleopConfig, args: argparse.Namespace) -> int:
 
 
 def _cmd_max_delay(cfg: TeleopConfig, args: argparse.Namespace) -> int:
+    from teleop_lmi.certificate import max_delay
+
     res = max_delay(cfg, order=args.order)
     cap = ' (no crossing below the search cap)' if res.exact_capped else ''
     lines = [f'gains {cfg.gains}: largest T_m = T_s with decay rate >= {res.min_decay_rate:g} 1/s',

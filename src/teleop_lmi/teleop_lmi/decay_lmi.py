@@ -1,4 +1,4 @@
-r"""A sound, delay-dependent LMI for a guaranteed decay rate (stability.md, section 5).
+r"""A sound, delay-dependent LMI for a guaranteed decay rate (docs/stability.md, section 5).
 
 The round-trip loop is written with its delayed output, :math:`\dot z = A z + E\,y(t-h)`,
 :math:`y = C z` (only the transmitted PD signal is delayed; :math:`B = EC`). For a rate
@@ -31,14 +31,13 @@ import numpy as np
 from scipy import linalg
 
 from teleop_lmi.errors import LmiInputError
+from teleop_lmi.legendre import LEGENDRE_ORDER, gamma_rows
 from teleop_lmi.solve import SOLVER, cpx, solve_ladder, solved_value
 
 __all__ = [
     'DecayLmi',
     'LmiResult',
     'Realization',
-    'gamma_rows',
-    'legendre_derivative',
     'lmi_blocks',
     'lyapunov_blocks',
     'realize',
@@ -58,26 +57,6 @@ SOLVER_LADDER: tuple[dict[str, float], ...] = (
 )
 """Clarabel settings tried in turn while the status is neither optimal nor infeasible. The default
 static regularization (1e-8) sometimes fails on the first KKT factorization of eq. BL."""
-
-
-def legendre_derivative(k: int) -> np.ndarray:
-    """Coefficients c_j with h l_k' = sum_{j<k} c_j l_j (shifted Legendre, stability.md eq. D)."""
-    return np.array([(2 * j + 1) * (1 - (-1) ** (k + j)) for j in range(k)], dtype=float)
-
-
-def gamma_rows(order: int) -> list[np.ndarray]:
-    """Scalar block weights g_k with Y_k = y(t) - (-1)^k y(t-h) - sum_j c_j Omega_j.
-
-    Entry 0 multiplies y(t), entry 1 y(t-h), entry 2 + j Omega_j (k = 0..order).
-    """
-    rows = []
-    for k in range(order + 1):
-        g = np.zeros(order + 2)
-        g[0] = 1.0
-        g[1] = -((-1.0) ** k)
-        g[2:2 + k] = -legendre_derivative(k)
-        rows.append(g)
-    return rows
 
 
 @dataclass(frozen=True)
@@ -188,7 +167,7 @@ class DecayLmi:
     (n, r, N), reused for every (A, B, h, alpha) of these sizes (cvxpy DPP).
     """
 
-    def __init__(self, order: int = 1):
+    def __init__(self, order: int = LEGENDRE_ORDER):
         if order < 0:
             msg = f'Legendre order must be >= 0, got {order}'
             raise LmiInputError(msg)

@@ -20,7 +20,7 @@ from scipy import linalg
 
 from teleop_core.config import TeleopConfig
 from teleop_core.sim import simulate
-from teleop_lmi.certify import exact_decay_rate
+from teleop_lmi.certificate import exact_decay_rate
 from teleop_lmi.linear_loop import LinearLoop, linear_loop, solve_equilibrium
 
 __all__ = ['SimDecay', 'equilibrium_config', 'linear_response', 'simulated_decay']

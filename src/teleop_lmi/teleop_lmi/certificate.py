@@ -1,10 +1,11 @@
-"""The delay certificate: the rule of issue 3, the sweep and the largest certified delay.
+"""The delay certificate: the certification rule, the delay sweep and the largest certified delay.
 
-Certification rule (stability.md, section 6): the configured delays (T_m, T_s) are certified when
-the sound LMI (:mod:`teleop_lmi.decay_lmi`) proves a decay rate of at least ``min_decay_rate`` for
-the nominal linear loop (:mod:`teleop_lmi.linear_loop`) and the certificate passes the numpy
-re-verification. The exact decay rate (:mod:`teleop_lmi.spectrum`) is reported next to it and
-bounds it from above. The paper's condition (:mod:`teleop_lmi.paper_lmi`) certifies nothing.
+Certification rule (docs/stability.md, section 6): the configured delays (T_m, T_s) are certified
+when the sound LMI (:mod:`teleop_lmi.decay_lmi`) proves a decay rate of at least
+``min_decay_rate`` for the nominal linear loop (:mod:`teleop_lmi.linear_loop`) and the certificate
+passes the numpy re-verification. The exact decay rate (:mod:`teleop_lmi.spectrum`) is reported
+next to it and bounds it from above. The paper's condition (:mod:`teleop_lmi.paper_lmi`) certifies
+nothing.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from scipy import optimize
 from teleop_core.config import TeleopConfig
 from teleop_lmi.decay_lmi import DecayLmi, LmiResult
 from teleop_lmi.errors import LmiInputError, SpectrumError
+from teleop_lmi.legendre import LEGENDRE_ORDER
 from teleop_lmi.linear_loop import LinearLoop, linear_loop
 from teleop_lmi.paper_lmi import PaperResult, paper_condition
 from teleop_lmi.spectrum import loop_gain, rightmost_roots
@@ -45,19 +47,28 @@ DELAY_TOL = 1e-3
 DELAY_CAP = 5.0
 """Largest one-way delay the max-delay search looks at, s."""
 
-LEGENDRE_ORDER = 1
-"""Default order N of the Bessel-Legendre functional (1: Wirtinger), stability.md 5.3."""
-
-
-def _lmi(order: int) -> DecayLmi:
-    return DecayLmi(order=order)
-
 
 def _check_delays(tm: float, ts: float) -> None:
     for name, val in (('forward delay', tm), ('backward delay', ts)):
         if not (math.isfinite(val) and val >= 0.0):
             msg = f'{name} must be finite and >= 0, got {val!r}'
             raise LmiInputError(msg)
+
+
+def _bisect(ok: Callable[[float], bool], lo: float, hi: float, steps: int) -> float:
+    """The last point with ``ok`` after ``steps`` halvings of [lo, hi] (``ok(lo)`` assumed)."""
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _halvings(lo: float, hi: float, tol: float) -> int:
+    """Number of halvings that bring [lo, hi] down to a width of at most ``tol``."""
+    return max(0, math.ceil(math.log2((hi - lo) / tol))) if hi - lo > tol else 0
 
 
 def exact_decay_rate(loop: LinearLoop, tm: float, ts: float) -> tuple[float, complex]:
@@ -78,7 +89,7 @@ def lmi_decay_rate(loop: LinearLoop, round_trip: float, *, alpha_min: float,
     when alpha_min is not proved); it is None when no alpha >= 0 is proved.
     """
     a, b = loop.round_trip()
-    lmi = _lmi(order)
+    lmi = DecayLmi(order=order)
     first = lmi.solve(a, b, round_trip, alpha_min)
     if alpha_exact <= 0.0:
         return first, None
@@ -89,14 +100,15 @@ def lmi_decay_rate(loop: LinearLoop, round_trip: float, *, alpha_min: float,
         if not zero.feasible:
             return first, None
         lo, hi, best = 0.0, min(alpha_min, alpha_exact), zero
-    for _ in range(steps):
-        mid = 0.5 * (lo + hi)
-        res = lmi.solve(a, b, round_trip, mid)
+    proved = {lo: best}
+
+    def ok(alpha: float) -> bool:
+        res = lmi.solve(a, b, round_trip, alpha)
         if res.feasible:
-            lo, best = mid, res
-        else:
-            hi = mid
-    return first, best
+            proved[alpha] = res
+        return res.feasible
+
+    return first, proved[_bisect(ok, lo, hi, steps)]
 
 
 @dataclass(frozen=True)
@@ -119,7 +131,7 @@ class Certificate:
     message: str
     gains: str = ''
     loop_gain_peak: float | None = None
-    """sup_w rho(G_m(jw) G_s(jw)) of the round-trip loop gain (stability.md 4.2)."""
+    """sup_w rho(G_m(jw) G_s(jw)) of the round-trip loop gain (docs/stability.md, 4.2)."""
     delay_independent: bool | None = None
     """Local loops Hurwitz and loop_gain_peak < 1: stable (not: fast) for every constant delay."""
     rightmost_root: complex | None = None
@@ -138,7 +150,7 @@ def certify(config: TeleopConfig, *, condition: str = 'sound',
             order: int = LEGENDRE_ORDER) -> Certificate:
     """Certify the configured delays under ``condition`` ('sound' or 'paper').
 
-    ``order`` is the Legendre order N of the sound LMI (stability.md 5.3).
+    ``order`` is the Legendre order N of the sound LMI (docs/stability.md, 5.3).
 
     Never raises on infeasibility: an unproved or unverified condition gives
     ``certified=False`` with the reason in ``message``.
@@ -149,54 +161,76 @@ def certify(config: TeleopConfig, *, condition: str = 'sound',
     if condition not in CONDITIONS:
         msg = f"condition must be one of {', '.join(CONDITIONS)}, got {condition!r}"
         raise LmiInputError(msg)
-    tm, ts = config.forward_delay, config.backward_delay
-    alpha_min = config.min_decay_rate
     loop = linear_loop(config)
+    common = _loop_facts(config, loop)
+    if condition == 'paper':
+        return _paper_certificate(config, common)
+    return _sound_certificate(config, loop, common, order)
+
+
+def _loop_facts(config: TeleopConfig, loop: LinearLoop) -> dict[str, Any]:
+    """The Certificate fields that do not depend on the condition: delays, exact rate, gain."""
     alpha_exact: float | None
     root: complex | None
     try:
-        alpha_exact, root = exact_decay_rate(loop, tm, ts)
+        alpha_exact, root = exact_decay_rate(loop, config.forward_delay, config.backward_delay)
     except SpectrumError:
         alpha_exact, root = None, None
     eq = tuple(float(x) for x in np.concatenate([loop.master.q_star, loop.slave.q_star]))
     lg = loop_gain(loop.side_blocks('master'), loop.side_blocks('slave'))
-    common: dict[str, Any] = {
-        'condition': condition, 'forward_delay': tm, 'backward_delay': ts,
-        'min_decay_rate': alpha_min, 'alpha_exact': alpha_exact, 'gains': config.gains,
-        'rightmost_root': root, 'equilibrium': eq, 'loop_gain_peak': lg.peak,
-        'delay_independent': lg.delay_independent,
-    }
-    if condition == 'paper':
-        res = paper_condition(config)
-        verdict = 'CERTIFIED' if res.feasible else 'NOT CERTIFIED'
-        margin = 'n/a' if res.margin is None else f'{res.margin:.3g}'
-        wit = 'n/a' if res.witness_value is None else f'{res.witness_value:.3g}'
-        message = (f'{verdict}: paper condition eq:lmi is {res.status} (best -lambda_max(Theta) '
-                   f'= {margin}; witness x = [0; Lambda e; 0; e] gives x^T Theta_m x / |x|^2 = '
-                   f'{wit} > 0 for any decision variables); it proves no decay rate')
-        return Certificate(certified=res.feasible, alpha_lmi=None, solver_status=res.status,
-                           verified_max_eig=res.max_eig, message=message, paper=res, **common)
+    return {'forward_delay': config.forward_delay, 'backward_delay': config.backward_delay,
+            'min_decay_rate': config.min_decay_rate, 'alpha_exact': alpha_exact,
+            'gains': config.gains, 'rightmost_root': root, 'equilibrium': eq,
+            'loop_gain_peak': lg.peak, 'delay_independent': lg.delay_independent}
+
+
+def _paper_certificate(config: TeleopConfig, common: dict[str, Any]) -> Certificate:
+    """The verdict of the paper's eq:lmi, with the witness that refutes it for any variables."""
+    res = paper_condition(config)
+    verdict = 'CERTIFIED' if res.feasible else 'NOT CERTIFIED'
+    margin = 'n/a' if res.margin is None else f'{res.margin:.3g}'
+    wit = 'n/a' if res.witness_value is None else f'{res.witness_value:.3g}'
+    message = (f'{verdict}: paper condition eq:lmi is {res.status} (best -lambda_max(Theta) '
+               f'= {margin}; witness x = [0; Lambda e; 0; e] gives x^T Theta_m x / |x|^2 = '
+               f'{wit} > 0 for any decision variables); it proves no decay rate')
+    return Certificate(certified=res.feasible, condition='paper', alpha_lmi=None,
+                       solver_status=res.status, verified_max_eig=res.max_eig, message=message,
+                       paper=res, **common)
+
+
+def _sound_certificate(config: TeleopConfig, loop: LinearLoop, common: dict[str, Any],
+                       order: int) -> Certificate:
+    """The certification rule: the sound LMI proves at least min_decay_rate, verified."""
+    tm, ts = config.forward_delay, config.backward_delay
+    alpha_min, alpha_exact = config.min_decay_rate, common['alpha_exact']
     # Without the exact rate the bisection on alpha is capped at max(2 alpha_min, 1) 1/s.
     upper = alpha_exact if alpha_exact is not None else max(2 * alpha_min, 1.0)
     first, best = lmi_decay_rate(loop, tm + ts, alpha_min=alpha_min, alpha_exact=upper,
                                  order=order)
-    exact_txt = 'n/a' if alpha_exact is None else f'{alpha_exact:.4g}'
     certified = first.feasible and best is not None and best.alpha >= alpha_min
-    shown = best if best is not None else first
     alpha_lmi = None if best is None else best.alpha
+    shown = best if best is not None else first
+    return Certificate(certified=certified, condition='sound', alpha_lmi=alpha_lmi,
+                       solver_status=first.status, verified_max_eig=shown.verified_max_eig,
+                       message=_sound_message(config, certified, alpha_lmi, alpha_exact,
+                                              first.status),
+                       **common)
+
+
+def _sound_message(config: TeleopConfig, certified: bool, alpha_lmi: float | None,
+                   alpha_exact: float | None, status: str) -> str:
+    """One line: the verdict, and why when not certified."""
+    tm, ts, alpha_min = config.forward_delay, config.backward_delay, config.min_decay_rate
+    exact_txt = 'n/a' if alpha_exact is None else f'{alpha_exact:.4g}'
     if certified:
-        message = (f'CERTIFIED: decay rate >= {alpha_lmi:.4g} 1/s proved for T_m = {tm:g} s, '
-                   f'T_s = {ts:g} s (required {alpha_min:g}; exact {exact_txt})')
-    elif alpha_exact is not None and alpha_exact < alpha_min:
-        message = (f'NOT CERTIFIED: the exact decay rate {alpha_exact:.4g} 1/s at T_m = {tm:g} s, '
-                   f'T_s = {ts:g} s is below the required {alpha_min:g} 1/s; no LMI can prove it')
-    else:
-        proved = 'none' if alpha_lmi is None else f'{alpha_lmi:.4g}'
-        message = (f'NOT CERTIFIED: the LMI proves {proved} 1/s < required {alpha_min:g} 1/s at '
-                   f'T_m = {tm:g} s, T_s = {ts:g} s (exact {exact_txt}; solver '
-                   f'{first.status})')
-    return Certificate(certified=certified, alpha_lmi=alpha_lmi, solver_status=first.status,
-                       verified_max_eig=shown.verified_max_eig, message=message, **common)
+        return (f'CERTIFIED: decay rate >= {alpha_lmi:.4g} 1/s proved for T_m = {tm:g} s, '
+                f'T_s = {ts:g} s (required {alpha_min:g}; exact {exact_txt})')
+    if alpha_exact is not None and alpha_exact < alpha_min:
+        return (f'NOT CERTIFIED: the exact decay rate {alpha_exact:.4g} 1/s at T_m = {tm:g} s, '
+                f'T_s = {ts:g} s is below the required {alpha_min:g} 1/s; no LMI can prove it')
+    proved = 'none' if alpha_lmi is None else f'{alpha_lmi:.4g}'
+    return (f'NOT CERTIFIED: the LMI proves {proved} 1/s < required {alpha_min:g} 1/s at '
+            f'T_m = {tm:g} s, T_s = {ts:g} s (exact {exact_txt}; solver {status})')
 
 
 @dataclass(frozen=True)
@@ -255,16 +289,6 @@ class MaxDelay:
         return out
 
 
-def _bisect(ok: Callable[[float], bool], lo: float, hi: float, tol: float) -> float:
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        if ok(mid):
-            lo = mid
-        else:
-            hi = mid
-    return lo
-
-
 def max_delay(config: TeleopConfig, *, tol: float = DELAY_TOL,
               order: int = LEGENDRE_ORDER) -> MaxDelay:
     """Bisect the largest T (T_m = T_s = T) with decay >= min_decay_rate, LMI and exact.
@@ -272,13 +296,22 @@ def max_delay(config: TeleopConfig, *, tol: float = DELAY_TOL,
     The exact boundary is bracketed by doubling from 0.05 s, then located by Brent's method to
     tol / 8; the LMI boundary is bisected to ``tol`` below it, starting from 0.75 of the exact
     one (the LMI never proves more than the exact rate). Assumes the
-    decay rate falls with the delay, as it does on the sweep (stability.md, section 7).
+    decay rate falls with the delay, as it does on the sweep (docs/stability.md, section 7).
     """
-    alpha_min = config.min_decay_rate
     loop = linear_loop(config)
-    a, b = loop.round_trip()
+    exact = _exact_max_delay(loop, config.min_decay_rate, tol)
+    if exact is None:
+        return MaxDelay(config.min_decay_rate, 0.0, 0.0, exact_capped=False)
+    boundary, capped = exact
+    return MaxDelay(config.min_decay_rate, _lmi_max_delay(loop, config.min_decay_rate, boundary,
+                                                          tol, order), boundary, capped)
 
-    def exact_gap(t: float) -> float:
+
+def _exact_max_delay(loop: LinearLoop, alpha_min: float, tol: float
+                     ) -> tuple[float, bool] | None:
+    """(largest T with exact rate >= alpha_min, capped at DELAY_CAP); None if not even T = 0."""
+
+    def gap(t: float) -> float:
         try:
             return exact_decay_rate(loop, t, t)[0] - alpha_min
         except SpectrumError:
@@ -286,27 +319,32 @@ def max_delay(config: TeleopConfig, *, tol: float = DELAY_TOL,
             # as not meeting the rate (the reported boundary can only come out lower).
             return -alpha_min
 
-    if exact_gap(0.0) < 0.0:
-        return MaxDelay(alpha_min, 0.0, 0.0, exact_capped=False)
+    if gap(0.0) < 0.0:
+        return None
     lo, hi = 0.0, 0.05
-    while hi < DELAY_CAP and exact_gap(hi) >= 0.0:
+    while hi < DELAY_CAP and gap(hi) >= 0.0:
         lo, hi = hi, min(2 * hi, DELAY_CAP)
-    capped = hi >= DELAY_CAP and exact_gap(hi) >= 0.0
-    exact = hi if capped else float(optimize.brentq(exact_gap, lo, hi, xtol=tol / 8))
-    if not capped and exact_gap(exact) < 0.0:
+    if hi >= DELAY_CAP and gap(hi) >= 0.0:
+        return hi, True
+    exact = float(optimize.brentq(gap, lo, hi, xtol=tol / 8))
+    if gap(exact) < 0.0:
         exact -= tol / 8  # stay on the side where the rate holds
+    return exact, False
 
-    solver = _lmi(order)
 
-    def lmi_ok(t: float) -> bool:
+def _lmi_max_delay(loop: LinearLoop, alpha_min: float, exact: float, tol: float,
+                   order: int) -> float:
+    """Largest T (to ``tol``) at which the sound LMI proves alpha_min, 0 if not even T = 0."""
+    a, b = loop.round_trip()
+    solver = DecayLmi(order=order)
+
+    def ok(t: float) -> bool:
         return solver.solve(a, b, 2 * t, alpha_min).feasible
 
     upper = exact + tol
     guess = 0.75 * exact
-    if lmi_ok(guess):
-        lmi = upper if lmi_ok(upper) else _bisect(lmi_ok, guess, upper, tol)
-    elif lmi_ok(0.0):
-        lmi = _bisect(lmi_ok, 0.0, guess, tol)
-    else:
-        lmi = 0.0
-    return MaxDelay(alpha_min, lmi, exact, capped)
+    if ok(guess):
+        return upper if ok(upper) else _bisect(ok, guess, upper, _halvings(guess, upper, tol))
+    if ok(0.0):
+        return _bisect(ok, 0.0, guess, _halvings(0.0, guess, tol))
+    return 0.0
