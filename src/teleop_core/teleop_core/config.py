@@ -123,7 +123,7 @@ class RbfParams:
 
 @dataclass(frozen=True)
 class OperatorProfile:
-    """Piecewise-constant operator force along task-space x (the decision of PAPER_NOTES)."""
+    """Piecewise-constant operator force along task-space x (docs/paper.md, scenario values)."""
 
     switch_times: tuple[float, ...]
     forces: tuple[float, ...]
@@ -315,10 +315,29 @@ def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopC
     """
     p = _validate(raw)
     f = {k: v for k, v in p.items() if isinstance(v, float)}
+    _check_rbf_range(p, f)
+    operator = _operator_profile(p)
+    _check_timing(f['timing.dt'], f['timing.publish_rate'])
+    gains, anchor_mode = p['gains'], p['scenario.anchor']
+    assert isinstance(gains, str)
+    assert isinstance(anchor_mode, str)
+    master, slave = _sides(p, anchor_mode)
+    return TeleopConfig(
+        master=master, slave=slave, controller=_controller(f, gains), rbf=_rbf(p, f),
+        forward_delay=f['channel.forward_delay'], backward_delay=f['channel.backward_delay'],
+        dt=f['timing.dt'], publish_rate=f['timing.publish_rate'],
+        duration=f['scenario.duration'], anchor_mode=anchor_mode, gains=gains,
+        operator=operator, min_decay_rate=f['lmi.min_decay_rate'], parameters=p, source=source)
 
+
+def _check_rbf_range(p: Mapping[str, ParamValue], f: Mapping[str, float]) -> None:
+    # A single node sits at center_min; only a spread of nodes needs an ordered range.
     if not f['rbf.center_min'] < f['rbf.center_max'] and p['rbf.nodes'] != 1:
         raise ConfigError(f"parameter 'rbf.center_min' = {f['rbf.center_min']:g} must be below "
                           f"'rbf.center_max' = {f['rbf.center_max']:g}")
+
+
+def _operator_profile(p: Mapping[str, ParamValue]) -> OperatorProfile:
     times = _floats(p['operator.switch_times'])
     forces = _floats(p['operator.forces'])
     if any(b <= a for a, b in itertools.pairwise(times)):
@@ -327,7 +346,11 @@ def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopC
     if len(forces) != len(times) + 1:
         raise ConfigError(f"parameter 'operator.forces' must have one element more than "
                           f"'operator.switch_times' ({len(times) + 1}), got {len(forces)}")
-    dt, rate = f['timing.dt'], f['timing.publish_rate']
+    return OperatorProfile(tuple(times), tuple(forces))
+
+
+def _check_timing(dt: float, rate: float) -> None:
+    # A sample every whole number of steps, and a step the nanosecond clocks hold exactly.
     ratio = 1.0 / (rate * dt)
     if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
         raise ConfigError(f"parameter 'timing.publish_rate' = {rate:g} Hz with 'timing.dt' = "
@@ -336,39 +359,39 @@ def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopC
     if abs(dt * 1e9 - round(dt * 1e9)) > 1e-3:
         raise ConfigError(f"parameter 'timing.dt' = {dt!r} must be a whole number of nanoseconds")
 
-    gains = p['gains']
-    assert isinstance(gains, str)
+
+def _controller(f: Mapping[str, float], gains: str) -> ControllerParams:
     assert gains in GAIN_PRESETS
-    controller = ControllerParams(
+    return ControllerParams(
         k=f[f'gain_presets.{gains}.k'], a=f[f'gain_presets.{gains}.a'],
         sliding_lambda=f['controller.sliding_lambda'], lam=f['controller.lambda'],
         gamma=f['controller.gamma'], psi=f['controller.psi'], upsilon=f['controller.upsilon'],
         torque_limit=f['controller.torque_limit'], theta_hat0=f['controller.theta_hat0'],
         d_hat0=f['controller.d_hat0'], accel_filter_tau=f['controller.accel_filter_tau'])
+
+
+def _rbf(p: Mapping[str, ParamValue], f: Mapping[str, float]) -> RbfParams:
     nodes = p['rbf.nodes']
     assert isinstance(nodes, int)
-    rbf = RbfParams(nodes, f['rbf.center_min'], f['rbf.center_max'], f['rbf.width'])
+    return RbfParams(nodes, f['rbf.center_min'], f['rbf.center_max'], f['rbf.width'])
 
-    anchor_mode = p['scenario.anchor']
-    assert isinstance(anchor_mode, str)
-    env_force = _pair(p['environment.force'])
-    sides = {}
-    for side in Side:
-        # Build once without the anchor to get geometry and start, then place the anchor.
-        provisional = _side(p, side, (0.0, 0.0), (0.0, 0.0))
-        sides[side] = provisional
+
+def _sides(p: Mapping[str, ParamValue], anchor_mode: str) -> tuple[SideConfig, SideConfig]:
+    """Both sides, with the spring anchors placed by ``scenario.anchor``.
+
+    'common': both at the slave's initial end-effector position; 'own': each arm's own;
+    'origin': (0, 0). The slave carries the environment force as -f_e*.
+    """
+    # Built once without the anchor to get geometry and start, then the anchor is placed.
+    sides = {side: _side(p, side, (0.0, 0.0), (0.0, 0.0)) for side in Side}
     own = {s: _forward_kinematics(c.arm, c.q0) for s, c in sides.items()}
     anchors = {
         'common': dict.fromkeys(Side, own[Side.SLAVE]),
         'own': own,
         'origin': dict.fromkeys(Side, (0.0, 0.0)),
     }[anchor_mode]
+    env_force = _pair(p['environment.force'])
     master = replace(sides[Side.MASTER], anchor=anchors[Side.MASTER])
     slave = replace(sides[Side.SLAVE], anchor=anchors[Side.SLAVE],
                     external_force=(-env_force[0], -env_force[1]))
-    return TeleopConfig(
-        master=master, slave=slave, controller=controller, rbf=rbf,
-        forward_delay=f['channel.forward_delay'], backward_delay=f['channel.backward_delay'],
-        dt=dt, publish_rate=rate, duration=f['scenario.duration'], anchor_mode=anchor_mode,
-        gains=gains, operator=OperatorProfile(tuple(times), tuple(forces)),
-        min_decay_rate=f['lmi.min_decay_rate'], parameters=p, source=source)
+    return master, slave
