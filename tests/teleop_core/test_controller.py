@@ -1,4 +1,4 @@
-"""The controller and the adaptive laws against the paper's equations on random inputs."""
+"""The controller and its adaptive laws: closed-form cases, bounds and the design identities."""
 
 from __future__ import annotations
 
@@ -22,8 +22,6 @@ from teleop_core.controller import (
     S_SIZE,
     S_THETA,
     AdaptiveController,
-    adaptive_rates,
-    control_law,
     controller_vector,
     receive_remote,
     side_control,
@@ -41,46 +39,143 @@ def _random_state() -> np.ndarray:
     return s
 
 
-def test_control_and_adaptation_equal_the_paper(config: TeleopConfig) -> None:
-    """eq:err-m, eq:slide, eq:control (+ saturation), eq:adapt-theta, eq:adapt-d."""
+def _period(config: TeleopConfig, s: np.ndarray, t: float, h: float
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """One controller period from side state ``s``: (outputs, state after)."""
+    out = np.zeros(O_SIZE)
+    after = s.copy()
+    side_control(controller_vector(config.controller, config.rbf), config.rbf.centers(), after,
+                 t, h, out)
+    return out, after
+
+
+def _with_estimates(s: np.ndarray, theta: float, d: float) -> np.ndarray:
+    s = s.copy()
+    s[S_THETA], s[S_D] = theta, d
+    return s
+
+
+def test_errors_follow_eq_err_and_eq_slide(config: TeleopConfig) -> None:
+    """E = q_j(t - T) - q_i, r = e' + Lambda e, with the delayed remote sample held."""
+    lam = config.controller.sliding_lambda
+    for _ in range(50):
+        s = _random_state()
+        out, _ = _period(config, s, RNG.uniform(0, 3), 2.5e-4)
+        e = s[6:8] - s[0:2]
+        np.testing.assert_allclose(out[O_E:O_E + 2], e, rtol=1e-12)
+        np.testing.assert_allclose(out[O_R:O_R + 2], (s[8:10] - s[2:4]) + lam * e, rtol=1e-12)
+
+
+def test_without_estimates_the_torque_is_the_delayed_pd_coupling(config: TeleopConfig) -> None:
+    """Theta_hat = d_hat = 0: tau = k (qd_j(t-T) - qd_i) + k Lambda (q_j(t-T) - q_i).
+
+    The closed-form case the nominal linear loop of teleop_lmi is built on.
+    """
     c = config.controller
-    cp = controller_vector(c, config.rbf)
-    net = RbfNetwork(config.rbf)
-    h = 2.5e-4
+    for _ in range(50):
+        s = _with_estimates(_random_state(), 0.0, 0.0)
+        out, _ = _period(config, s, RNG.uniform(0, 3), 2.5e-4)
+        pd = c.k * (s[8:10] - s[2:4]) + c.k * c.sliding_lambda * (s[6:8] - s[0:2])
+        np.testing.assert_allclose(out[O_TAU_RAW:O_TAU_RAW + 2], pd, rtol=1e-12)
+
+
+def test_torque_acts_along_r_with_a_gain_of_at_least_k(config: TeleopConfig) -> None:
+    """Every term of eq:control is a non-negative multiple of r, so r^T tau >= k |r|^2.
+
+    The saturated torque is the raw one clipped per joint, flagged when clipped.
+    """
+    c = config.controller
     for _ in range(200):
         s = _random_state()
-        t = RNG.uniform(0, 3)
-        q, qd, qr, qdr, qddr = s[0:2], s[2:4], s[6:8], s[8:10], s[10:12]
-        theta, d = s[S_THETA], s[S_D]
-        e = qr - q
-        r = (qdr - qd) + c.sliding_lambda * e
-        x = np.concatenate([qddr, qdr, qr, qd, q])
-        sig2 = float(net.features(x)[1])
-        a = c.a
-        tau = (c.k * r + r / (2 * a**2) * theta * sig2
-               + r / (np.linalg.norm(r) + math.exp(-a * t)) * d)
-        dtheta = c.lam / (2 * a**2) * (r @ r) * sig2 - c.psi * theta
-        dd = c.gamma * (r @ r) / (np.linalg.norm(r) + math.exp(-a * t)) - c.upsilon * d
+        out, _ = _period(config, s, RNG.uniform(0, 3), 2.5e-4)
+        r, raw = out[O_R:O_R + 2], out[O_TAU_RAW:O_TAU_RAW + 2]
+        assert raw[0] * r[1] - raw[1] * r[0] == pytest.approx(0.0, abs=1e-9 * np.abs(raw).max())
+        assert raw @ r >= c.k * (r @ r) * (1 - 1e-12)
+        np.testing.assert_array_equal(out[O_TAU:O_TAU + 2],
+                                      np.clip(raw, -c.torque_limit, c.torque_limit))
+        assert out[O_SAT] == float(np.any(np.abs(raw) > c.torque_limit))
 
-        out = np.zeros(O_SIZE)
-        s_after = s.copy()
-        side_control(cp, net.centers, s_after, t, h, out)
-        np.testing.assert_allclose(out[O_E:O_E + 2], e, rtol=1e-12)
-        np.testing.assert_allclose(out[O_R:O_R + 2], r, rtol=1e-12)
-        assert out[O_SIG2] == pytest.approx(sig2, rel=1e-9, abs=1e-300)
-        np.testing.assert_allclose(out[O_TAU_RAW:O_TAU_RAW + 2], tau, rtol=1e-10)
-        np.testing.assert_allclose(out[O_TAU:O_TAU + 2],
-                                   np.clip(tau, -c.torque_limit, c.torque_limit), rtol=1e-10)
-        assert out[O_SAT] == float(np.any(np.abs(tau) > c.torque_limit))
-        # The reference helpers say the same.
-        np.testing.assert_allclose(control_law(c, r, sig2, theta, d, t), tau, rtol=1e-12)
-        assert adaptive_rates(c, r, sig2, theta, d, t) == pytest.approx((dtheta, dd))
-        # One period of the laws with the inputs held equals integrating the ODE exactly.
-        u_theta, u_d = dtheta + c.psi * theta, dd + c.upsilon * d
-        def law(_t: float, y: np.ndarray, ut: float = u_theta, ud: float = u_d) -> list[float]:
-            return [ut - c.psi * y[0], ud - c.upsilon * y[1]]
-        sol = solve_ivp(law, (0, h), [theta, d], rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(s_after[[S_THETA, S_D]], sol.y[:, -1], rtol=1e-9)
+
+def test_robust_term_is_a_smoothed_sign_of_r_bounded_by_d_hat(config: TeleopConfig) -> None:
+    """D_hat r / (|r| + e^{-a t}): below d_hat in size, d_hat r / |r| once e^{-a t} is gone."""
+    c = config.controller
+    for t in (0.0, 0.2, 50.0):
+        for _ in range(20):
+            d = RNG.uniform(1, 20)
+            out, _ = _period(config, _with_estimates(_random_state(), 0.0, d), t, 2.5e-4)
+            r = out[O_R:O_R + 2]
+            robust = out[O_TAU_RAW:O_TAU_RAW + 2] - c.k * r
+            size = float(np.linalg.norm(robust))
+            assert size <= d * (1 + 1e-12)
+            if t == 50.0:
+                np.testing.assert_allclose(robust, d * r / np.linalg.norm(r), rtol=1e-9)
+            else:
+                assert size < d * (1 - 1e-3)
+
+
+def _growth(config: TeleopConfig, s: np.ndarray, t: float) -> tuple[float, float]:
+    """Growth terms (d theta_hat/dt, d d_hat/dt at zero estimates), from a 1e-8 s period."""
+    h = 1e-8
+    _, after = _period(config, _with_estimates(s, 0.0, 0.0), t, h)
+    # From zero the leak costs a relative psi h / 2 = 2.5e-9 of the rise only.
+    return after[S_THETA] / h, after[S_D] / h
+
+
+def test_adaptive_terms_pair_with_their_laws(config: TeleopConfig) -> None:
+    """Each estimate's torque term and its law pair as the Lyapunov design needs them.
+
+    r^T tau_theta = theta_hat (d theta_hat/dt)_growth / lambda and
+    r^T tau_d = d_hat (d d_hat/dt)_growth / gamma (eq:control, eq:adapt-theta, eq:adapt-d);
+    ||sigma||^2 is that of the RBF network on X = [qdd_j, qd_j, q_j](t - T), [qd_i, q_i].
+    """
+    c = config.controller
+    net = RbfNetwork(config.rbf)
+    for _ in range(100):
+        s, t = _random_state(), RNG.uniform(0, 3)
+        theta, d = s[S_THETA], s[S_D]
+        grow_theta, grow_d = _growth(config, s, t)
+        out_theta, _ = _period(config, _with_estimates(s, theta, 0.0), t, 2.5e-4)
+        out_d, _ = _period(config, _with_estimates(s, 0.0, d), t, 2.5e-4)
+        r = out_theta[O_R:O_R + 2]
+        tau_theta = out_theta[O_TAU_RAW:O_TAU_RAW + 2] - c.k * r
+        tau_d = out_d[O_TAU_RAW:O_TAU_RAW + 2] - c.k * r
+        assert r @ tau_theta == pytest.approx(theta * grow_theta / c.lam, rel=1e-7, abs=1e-300)
+        assert r @ tau_d == pytest.approx(d * grow_d / c.gamma, rel=1e-7)
+        x = np.concatenate([s[10:12], s[8:10], s[6:8], s[2:4], s[0:2]])
+        assert out_theta[O_SIG2] == pytest.approx(float(net.features(x)[1]), rel=1e-9,
+                                                  abs=1e-300)
+
+
+def test_estimates_settle_where_growth_meets_leakage(config: TeleopConfig) -> None:
+    """With r held, the estimates reach the fixed points of eq:adapt-theta and eq:adapt-d.
+
+    Theta_hat -> lambda |r|^2 ||sigma||^2 / (2 a^2 psi), d_hat -> gamma |r| / upsilon (t large:
+    e^{-a t} is gone).
+    """
+    c = config.controller
+    s = _random_state()
+    for k in range(200):
+        out, s = _period(config, s, 50.0 + 0.5 * k, 0.5)
+    r = out[O_R:O_R + 2]
+    rr = float(r @ r)
+    assert s[S_THETA] == pytest.approx(c.lam * rr * out[O_SIG2] / (2 * c.a**2 * c.psi), rel=1e-9)
+    assert s[S_D] == pytest.approx(c.gamma * math.sqrt(rr) / c.upsilon, rel=1e-9)
+
+
+def test_one_period_integrates_the_laws_exactly(config: TeleopConfig) -> None:
+    """With the inputs held over the period the update equals the ODE's solution (any h)."""
+    c = config.controller
+    for _ in range(50):
+        s, t = _random_state(), RNG.uniform(0, 3)
+        grow_theta, grow_d = _growth(config, s, t)
+        for h in (2.5e-4, 0.3):
+            _, after = _period(config, s, t, h)
+
+            def law(_t: float, y: np.ndarray, ut: float = grow_theta,
+                    ud: float = grow_d) -> list[float]:
+                return [ut - c.psi * y[0], ud - c.upsilon * y[1]]
+            sol = solve_ivp(law, (0, h), [s[S_THETA], s[S_D]], rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(after[[S_THETA, S_D]], sol.y[:, -1], rtol=1e-7)
 
 
 def test_saturation_both_sides_of_the_limit(config: TeleopConfig) -> None:

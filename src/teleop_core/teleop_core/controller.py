@@ -17,7 +17,7 @@ estimates are advanced by the exact solution of their laws with the inputs held 
 non-negative for any h.
 
 The remote acceleration is not in a JointState; :func:`receive_remote` estimates it at the
-receiver from consecutive delayed velocity samples, low-pass filtered (PAPER_NOTES).
+receiver from consecutive delayed velocity samples, low-pass filtered (docs/paper.md).
 """
 
 from __future__ import annotations
@@ -32,8 +32,6 @@ from teleop_core.rbf import rbf_sqnorm
 
 __all__ = [
     'AdaptiveController',
-    'adaptive_rates',
-    'control_law',
     'controller_vector',
     'receive_remote',
     'side_control',
@@ -134,27 +132,6 @@ def receive_remote(cp: np.ndarray, s: np.ndarray, stamp: float, q0: float, q1: f
     s[S_QDR], s[S_QDR + 1] = qd0, qd1
     s[S_STAMP] = stamp
     s[S_COUNT] += 1.0
-
-
-def control_law(params: ControllerParams, r: np.ndarray, sigma_sq: float, theta_hat: float,
-                d_hat: float, t: float) -> np.ndarray:
-    """Unsaturated torque of eq:control for sliding variable ``r`` (reference implementation)."""
-    r = np.asarray(r, dtype=float)
-    a = params.a
-    tau: np.ndarray = (params.k * r + r / (2 * a * a) * theta_hat * sigma_sq
-                       + r / (np.linalg.norm(r) + math.exp(-a * t)) * d_hat)
-    return tau
-
-
-def adaptive_rates(params: ControllerParams, r: np.ndarray, sigma_sq: float, theta_hat: float,
-                   d_hat: float, t: float) -> tuple[float, float]:
-    """(d theta_hat/dt, d d_hat/dt) of eq:adapt-theta and eq:adapt-d."""
-    r = np.asarray(r, dtype=float)
-    a = params.a
-    rr = float(r @ r)
-    th = params.lam / (2 * a * a) * rr * sigma_sq - params.psi * theta_hat
-    dd = params.gamma * rr / (float(np.linalg.norm(r)) + math.exp(-a * t)) - params.upsilon * d_hat
-    return th, dd
 
 
 class AdaptiveController:

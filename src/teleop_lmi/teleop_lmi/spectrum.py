@@ -223,11 +223,6 @@ class LoopGain:
         return float(self.rho.max())
 
     @property
-    def peak_frequency(self) -> float:
-        """Frequency of the peak, rad/s."""
-        return float(self.omega[int(np.argmax(self.rho))])
-
-    @property
     def delay_independent(self) -> bool:
         """Stable for every constant delay: local loops Hurwitz and the peak below 1."""
         return self.local_hurwitz and self.peak < 1.0
