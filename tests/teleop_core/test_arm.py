@@ -1,6 +1,8 @@
-"""Properties of the 2R arm model, bare and folded (PAPER_NOTES, Arm model)."""
+"""Properties of the 2R arm model, bare and folded (docs/paper.md, arm model)."""
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -18,9 +20,10 @@ def _paper_arm() -> TwoLinkArm:
     return TwoLinkArm(m1=1.5, m2=1.0, l1=0.6, l2=0.4)
 
 
-def _mdot(mass: object, q: np.ndarray, qd: np.ndarray, eps: float = 1e-6) -> np.ndarray:
-    f = mass  # callable q -> M(q)
-    return (f(q + eps * qd) - f(q - eps * qd)) / (2 * eps)  # type: ignore[operator]
+def _rate(f: Callable[[np.ndarray], np.ndarray], q: np.ndarray, qd: np.ndarray,
+          eps: float = 1e-6) -> np.ndarray:
+    """Time derivative of f(q) along the velocity qd, by central differences."""
+    return (f(q + eps * qd) - f(q - eps * qd)) / (2 * eps)
 
 
 def _frictionless(config: TeleopConfig, damping: float = 0.0) -> FoldedArm:
@@ -39,12 +42,25 @@ def test_mass_matrix_symmetric_positive_definite_over_workspace(config: TeleopCo
             assert np.linalg.eigvalsh(m).min() > 0.0
 
 
-def test_folded_mass_adds_impedance_inertia(config: TeleopConfig) -> None:
+def test_folded_mass_is_the_kinetic_energy_of_masses_and_impedance(config: TeleopConfig) -> None:
+    """1/2 qd^T M_i qd = 1/2 m1 |p1'|^2 + 1/2 m2 |H'|^2 + 1/2 M_k |H'|^2.
+
+    The point masses sit at the link ends p1 = l1 [c1, s1] and H(q); the impedance mass moves
+    with the end effector (eq:finaldyn). Velocities come from differentiated positions.
+    """
     arm = FoldedArm(config.master)
-    q = np.array([0.3, 1.1])
-    j = arm.jacobian(q)
-    np.testing.assert_allclose(arm.folded_mass_matrix(q) - arm.mass_matrix(q),
-                               config.master.impedance.mass * j.T @ j, rtol=1e-12, atol=1e-14)
+    a, mk = config.master.arm, config.master.impedance.mass
+
+    def elbow(q: np.ndarray) -> np.ndarray:
+        return a.l1 * np.array([np.cos(q[0]), np.sin(q[0])])
+
+    for _ in range(20):
+        q, qd = RNG.uniform(-np.pi, np.pi, 2), RNG.uniform(-3, 3, 2)
+        v1, v2 = _rate(elbow, q, qd), _rate(arm.forward_kinematics, q, qd)
+        bare = 0.5 * a.m1 * v1 @ v1 + 0.5 * a.m2 * v2 @ v2
+        assert 0.5 * qd @ arm.mass_matrix(q) @ qd == pytest.approx(bare, rel=1e-8)
+        assert 0.5 * qd @ arm.folded_mass_matrix(q) @ qd == pytest.approx(
+            bare + 0.5 * mk * v2 @ v2, rel=1e-8)
 
 
 def test_bare_mdot_minus_2c_is_skew_symmetric() -> None:
@@ -52,7 +68,7 @@ def test_bare_mdot_minus_2c_is_skew_symmetric() -> None:
     arm = _paper_arm()
     for _ in range(50):
         q, qd = RNG.uniform(-np.pi, np.pi, 2), RNG.uniform(-5, 5, 2)
-        n = _mdot(arm.mass_matrix, q, qd) - 2 * arm.coriolis_matrix(q, qd)
+        n = _rate(arm.mass_matrix, q, qd) - 2 * arm.coriolis_matrix(q, qd)
         np.testing.assert_allclose(n + n.T, 0.0, atol=1e-7)
 
 
@@ -65,7 +81,7 @@ def test_folded_skew_property_with_impedance_damping(config: TeleopConfig) -> No
     b = config.master.impedance.damping
     for _ in range(50):
         q, qd, xi = RNG.uniform(-np.pi, np.pi, 2), RNG.uniform(-5, 5, 2), RNG.normal(size=2)
-        n = _mdot(arm.folded_mass_matrix, q, qd) - 2 * arm.folded_coriolis_matrix(q, qd)
+        n = _rate(arm.folded_mass_matrix, q, qd) - 2 * arm.folded_coriolis_matrix(q, qd)
         j = arm.jacobian(q)
         skew = n + 2 * b * j.T @ j
         np.testing.assert_allclose(skew + skew.T, 0.0, atol=1e-6)
@@ -94,12 +110,22 @@ def test_jacobian_and_its_derivative_match_finite_differences() -> None:
         np.testing.assert_allclose(arm.jacobian_dot(q, qd), jd, atol=1e-7)
 
 
-def test_folded_gravity_includes_spring_about_anchor(config: TeleopConfig) -> None:
+def test_folded_gravity_is_the_gradient_of_gravity_and_spring_potentials(
+        config: TeleopConfig) -> None:
+    """G_i = dU/dq with U = gravity potential + K_k |H(q) - x_anchor|^2 / 2 (eq:finaldyn)."""
     arm = FoldedArm(config.master)
-    q = np.array([0.5, 0.2])
-    dx = arm.forward_kinematics(q) - np.asarray(config.master.anchor)
-    expected = arm.gravity(q) + config.master.impedance.stiffness * arm.jacobian(q).T @ dx
-    np.testing.assert_allclose(arm.folded_gravity(q), expected, rtol=1e-12)
+    stiffness, anchor = config.master.impedance.stiffness, np.asarray(config.master.anchor)
+    assert stiffness > 0  # the spring really contributes
+
+    def u(qq: np.ndarray) -> float:
+        dx = arm.forward_kinematics(qq) - anchor
+        return arm.potential_energy(qq) + 0.5 * stiffness * float(dx @ dx)
+
+    eps = 1e-6
+    for q in GRID[::7]:
+        grad = [(u(q + eps * e) - u(q - eps * e)) / (2 * eps) for e in np.eye(2)]
+        np.testing.assert_allclose(arm.folded_gravity(q), grad, atol=1e-5)
+        assert not np.allclose(arm.folded_gravity(q), arm.gravity(q), atol=1e-3)
 
 
 def test_acceleration_solves_eq_finaldyn_f(config: TeleopConfig) -> None:

@@ -25,11 +25,18 @@ def test_equilibrium_solves_the_static_equations(preset_config: TeleopConfig) ->
 
 
 def test_equilibrium_has_a_static_offset(baseline: TeleopConfig) -> None:
-    """Different friction on the two sides: the arms do not sit at the same q (e* != 0)."""
+    """Different friction on the two sides: the arms do not sit at the same q (e* != 0).
+
+    The standing coupling torques are equal and opposite, and each alone holds its arm at q*.
+    """
     loop = linear_loop(baseline)
     assert np.max(np.abs(loop.static_error)) > 1e-5
-    tau = baseline.controller.k * baseline.controller.sliding_lambda * loop.static_error
-    np.testing.assert_allclose(loop.master.static_torque, tau)
+    np.testing.assert_allclose(loop.master.static_torque, -loop.slave.static_torque)
+    zero = np.zeros(2)
+    for side, lin in ((baseline.master, loop.master), (baseline.slave, loop.slave)):
+        acc = FoldedArm(side).acceleration(lin.q_star, zero, lin.static_torque, 0.0)
+        assert np.max(np.abs(acc)) < 1e-8
+        assert np.max(np.abs(lin.static_torque)) > 1e-4  # it holds a real load
 
 
 def test_matrices_match_finite_differences(preset_config: TeleopConfig) -> None:
