@@ -1,7 +1,7 @@
 """Benchmark of teleop-lmi: one certify call, one sweep of 6 delays, one max-delay (warm).
 
 Run: ``python benchmarks/bench_lmi.py [--config config/teleop.yaml] [--gains baseline]``.
-Targets (issue 3): certify < 0.3 s warm, max-delay < 2 s.
+Targets: certify < 0.3 s warm, max-delay < 2 s.
 """
 
 from __future__ import annotations

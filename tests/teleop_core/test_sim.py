@@ -16,7 +16,7 @@ def _max_abs_e1_after(result: object, t0: float) -> float:
 
 
 def test_baseline_synchronizes_and_own_anchor_does_not(config: TeleopConfig) -> None:
-    """Both sides of the anchor boundary (PAPER_NOTES): common anchor settles, own anchor cannot."""
+    """Both sides of the anchor boundary (docs/paper.md): common anchor settles, own cannot."""
     common = simulate(config.with_overrides(**{'scenario.duration': 10.0}))
     own = simulate(config.with_overrides(**{'scenario.duration': 10.0, 'scenario.anchor': 'own'}))
     assert _max_abs_e1_after(common, 4.0) < 0.05

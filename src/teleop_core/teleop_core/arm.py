@@ -1,6 +1,6 @@
 r"""The 2R point-mass arm, bare and with the operator/environment impedance folded in.
 
-Model (PAPER_NOTES, "Arm model"): masses at the link ends, angles from the horizontal, gravity
+Model (docs/paper.md, arm model): masses at the link ends, angles from the horizontal, gravity
 along -y. The printed C, G, J of the paper have typos; this module implements the standard model.
 
 * bare arm: :math:`M_q(q)\ddot q + C_q(q,\dot q)\dot q + G_q(q) = \tau`;

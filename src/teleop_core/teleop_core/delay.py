@@ -2,7 +2,7 @@
 
 A sample pushed with stamp ``s`` becomes due at ``s + T``. :meth:`DelayLine.sample_at` returns the
 remote sample valid at ``t - T``: the latest sample with ``stamp <= t - T``, or the initial sample
-(the history before t = 0 holds the initial state at rest, PAPER_NOTES) when none is due yet.
+(the history before t = 0 holds the initial state at rest, docs/paper.md) when none is due yet.
 Stamps and times are integer nanoseconds, so the line is exact: with samples every ``h`` and
 ``T = n h`` it returns precisely the sample stamped ``t - T``.
 

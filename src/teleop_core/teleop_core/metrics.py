@@ -1,6 +1,6 @@
 """Metrics of the paper's gain table (tab:gainresults), from sampled signals.
 
-Definitions (PAPER_NOTES, "Metrics of the gain table"): e1 = q_m1 - q_s1 at the same instant;
+Definitions (docs/paper.md, scenario values): e1 = q_m1 - q_s1 at the same instant;
 mean |e1| over the run; settling = the time after which |e1| stays below 0.05 rad; RMS and peak of
 the master joint-1 torque after saturation. The signals are the published samples (the same ones
 a bag holds), so the offline run and a recorded run are measured alike.

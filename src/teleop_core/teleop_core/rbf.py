@@ -1,7 +1,7 @@
 r"""Gaussian RBF feature map of the paper (subsec:rbfnn).
 
 :math:`\sigma_j(X) = \exp(-\lVert X - v_j\rVert^2 / \eta^2)`, with every centre
-:math:`v_j = c_j \mathbf 1` (all components equal, PAPER_NOTES). Only
+:math:`v_j = c_j \mathbf 1` (all components equal, docs/paper.md). Only
 :math:`\lVert\sigma(X)\rVert^2` enters eq:control and eq:adapt-theta.
 """
 

@@ -1,6 +1,8 @@
-"""What a run records: topics, message types and layouts.
+"""What a run records: its topics, their message types and layouts, and the bag's metadata keys.
 
-Shared by the nodes, the recorder, ``teleop-sim --bag`` and ``teleop-report``.
+Shared by the nodes, the recorder, ``teleop-sim --bag`` and ``teleop-report``: the topic names
+and types (:data:`RUN_TOPICS`), the field layout of ``controller_state``, the publishing rates,
+and the ``custom_data`` keys a bag carries (``CUSTOM_*``, filled by :func:`run_metadata`).
 
 Every name here is relative (the default root namespace gives ``/master/joint_states``).
 """

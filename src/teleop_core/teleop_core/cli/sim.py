@@ -175,7 +175,7 @@ def _comment(measured: dict[str, dict[str, Any]]) -> list[str]:
                  + ('yes' if rms[0] < rms[1] < rms[2] else 'no')
                  + ' (' + ' -> '.join(f'{x:.1f}' for x in rms) + ' N m)')
     lines.append('- the adaptive terms are small next to k r: the loop acts mostly as a delayed PD '
-                 'coupling, so the gain trends follow k (PAPER_NOTES).')
+                 'coupling, so the gain trends follow k (docs/paper.md).')
     return lines
 
 
