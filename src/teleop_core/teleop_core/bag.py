@@ -35,7 +35,7 @@ if TYPE_CHECKING:  # the simulator loads numba; reading and writing bags does no
     from teleop_core.sim import SideLog, SimResult
 
 __all__ = ['BagError', 'BagInfo', 'BagReadError', 'BagReader', 'McapScan', 'TopicSummary',
-           'bag_qos', 'stamp_ns', 'write_sim_bag']
+           'bag_qos', 'new_bag_path', 'stamp_ns', 'write_sim_bag']
 
 
 class BagError(TeleopError):
@@ -109,6 +109,17 @@ class _Msgs:
         return bytes(self.ts.serialize_cdr(msg, WRENCH_STAMPED))
 
 
+def new_bag_path(path: str | Path) -> Path:
+    """``path`` as a Path for a new bag; a bag is never written over an existing path.
+
+    :raises BagError: the path exists.
+    """
+    out = Path(path)
+    if out.exists():
+        raise BagError(f'{out} exists already, not overwriting; pick a new --bag directory')
+    return out
+
+
 def write_sim_bag(result: SimResult, path: str | Path, *,
                   custom: Mapping[str, str] | None = None) -> Path:
     """Write an offline run to a new MCAP bag at ``path`` (a directory that must not exist).
@@ -117,9 +128,7 @@ def write_sim_bag(result: SimResult, path: str | Path, *,
     """
     from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
-    out = Path(path)
-    if out.exists():
-        raise BagError(f'{out} exists already, not overwriting; pick a new --bag directory')
+    out = new_bag_path(path)
     cfg = result.config
     build = _Msgs()
     delays = {'master': round(cfg.backward_delay * 1e9), 'slave': round(cfg.forward_delay * 1e9)}

@@ -147,6 +147,7 @@ class ParamSpec:
 
 
 def _shared() -> list[ParamSpec]:
+    # The parameter table itself: data, one entry per parameter, long by nature (not logic).
     d, i, s, a = Kind.DOUBLE, Kind.INTEGER, Kind.STRING, Kind.DOUBLE_ARRAY
     specs = [
         ParamSpec('gains', s, 'gain preset of tab:gainsets selecting k and a for both sides',

@@ -15,10 +15,9 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
-from teleop_core.bag import BagError
+from teleop_core.bag import BagError, new_bag_path
 from teleop_core.config import TeleopConfig, load_config, parse_override
 from teleop_core.errors import ConfigError
 from teleop_core.schema import GAIN_PRESETS
@@ -136,8 +135,8 @@ def run(argv: Sequence[str]) -> int:
     """The single-run command."""
     args = _run_parser().parse_args(argv)
     config = _load(args, args.gains)
-    if args.bag and Path(args.bag).exists():
-        raise BagError(f'{args.bag} exists already, not overwriting; pick a new --bag directory')
+    if args.bag:
+        new_bag_path(args.bag)  # refused before the run, not after it
     result = _simulate(config, not args.no_progress, f'teleop-sim {config.gains}')
     metrics = result.metrics.to_dict()
     figures: list[str] = []
