@@ -171,3 +171,14 @@ def test_certify_does_load_the_solvers() -> None:
     assert code == 0
     assert {'cvxpy', 'scipy'} <= heavy
     assert 'matplotlib' not in heavy
+
+
+def test_package_names_are_the_certificate_functions() -> None:
+    """teleop_lmi.certify is the function, however the certificate module was loaded first."""
+    import teleop_lmi
+    import teleop_lmi.certificate
+
+    assert teleop_lmi.certify is teleop_lmi.certificate.certify
+    assert teleop_lmi.Certificate is teleop_lmi.certificate.Certificate
+    with pytest.raises(AttributeError, match='no attribute'):
+        _ = teleop_lmi.not_a_name  # type: ignore[attr-defined]
