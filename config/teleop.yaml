@@ -52,6 +52,17 @@
     environment:
       force: [0.0, 0.0]             # f_e* = 0, N
 
+    safety:                         # what an incoming sample may be, and the link-loss hold
+      position_min: [-6.3, -6.3]    # rad per joint; samples outside are refused (one turn)
+      position_max: [6.3, 6.3]
+      velocity_limit: 50.0          # rad/s
+      force_limit: 200.0            # N; the scenario's operator force stays within 10 N
+      future_tolerance: 0.05        # s a sample may be stamped ahead of the receiver's clock
+      remote_timeout: 0.02          # s beyond the delay before a side holds (20 samples at 1 kHz)
+      state_timeout: 0.02           # s without a driver measurement before zero effort
+      hold_damping: 5.0             # N m s/rad
+      ramp_time: 0.2                # s into and out of the hold
+
     lmi:
       min_decay_rate: 0.1           # 1/s; certified when the LMI proves at least this rate
 

@@ -118,3 +118,14 @@ def test_overrides_parse_yaml_values() -> None:
         parse_override('scenario.anchor')
     with pytest.raises(ConfigError, match='unknown parameter'):
         parse_override('nope=1')
+
+
+def test_safety_position_window_must_be_ordered(config: TeleopConfig) -> None:
+    """The plausible-angle window of each joint is non-empty; an inverted one is refused."""
+    narrow = config.with_overrides(**{'safety.position_min': [-0.5, -0.5],
+                                      'safety.position_max': [-0.4, 0.5]})
+    assert narrow.safety.position_min == (-0.5, -0.5)
+    assert narrow.safety.position_max == (-0.4, 0.5)
+    with pytest.raises(ConfigError, match='joint 1 has \\[0.5, 0.4\\]'):
+        config.with_overrides(**{'safety.position_min': [0.5, -0.5],
+                                 'safety.position_max': [0.4, 0.5]})

@@ -28,6 +28,7 @@ __all__ = [
     'Impedance',
     'OperatorProfile',
     'RbfParams',
+    'SafetyParams',
     'Side',
     'SideConfig',
     'TeleopConfig',
@@ -135,6 +136,21 @@ class OperatorProfile:
 
 
 @dataclass(frozen=True)
+class SafetyParams:
+    """Plausibility bounds of incoming samples and the link-loss hold (``safety.*``)."""
+
+    position_min: tuple[float, float]
+    position_max: tuple[float, float]
+    velocity_limit: float
+    force_limit: float
+    future_tolerance: float
+    remote_timeout: float
+    state_timeout: float
+    hold_damping: float
+    ramp_time: float
+
+
+@dataclass(frozen=True)
 class TeleopConfig:
     """The validated scenario: both sides, controller, RBF, channel, timing, operator."""
 
@@ -151,6 +167,7 @@ class TeleopConfig:
     gains: str
     operator: OperatorProfile
     min_decay_rate: float
+    safety: SafetyParams
     parameters: Mapping[str, ParamValue] = field(repr=False)
     """The flat, validated parameter values this configuration was built from."""
     source: str = '<memory>'
@@ -327,7 +344,22 @@ def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopC
         forward_delay=f['channel.forward_delay'], backward_delay=f['channel.backward_delay'],
         dt=f['timing.dt'], publish_rate=f['timing.publish_rate'],
         duration=f['scenario.duration'], anchor_mode=anchor_mode, gains=gains,
-        operator=operator, min_decay_rate=f['lmi.min_decay_rate'], parameters=p, source=source)
+        operator=operator, min_decay_rate=f['lmi.min_decay_rate'], safety=_safety(p, f),
+        parameters=p, source=source)
+
+
+def _safety(p: Mapping[str, ParamValue], f: Mapping[str, float]) -> SafetyParams:
+    lo, hi = _pair(p['safety.position_min']), _pair(p['safety.position_max'])
+    for joint in range(2):
+        if not lo[joint] < hi[joint]:
+            raise ConfigError(
+                f"parameter 'safety.position_min' must be below 'safety.position_max' for every "
+                f'joint: joint {joint + 1} has [{lo[joint]:g}, {hi[joint]:g}]')
+    return SafetyParams(
+        position_min=lo, position_max=hi, velocity_limit=f['safety.velocity_limit'],
+        force_limit=f['safety.force_limit'], future_tolerance=f['safety.future_tolerance'],
+        remote_timeout=f['safety.remote_timeout'], state_timeout=f['safety.state_timeout'],
+        hold_damping=f['safety.hold_damping'], ramp_time=f['safety.ramp_time'])
 
 
 def _check_rbf_range(p: Mapping[str, ParamValue], f: Mapping[str, float]) -> None:

@@ -146,8 +146,8 @@ class ParamSpec:
                                   f'must be <= {self.high:g} (range {self.bounds_text()})')
 
 
+# Long on purpose: the parameter table itself, data with one entry per parameter (not logic).
 def _shared() -> list[ParamSpec]:
-    # The parameter table itself: data, one entry per parameter, long by nature (not logic).
     d, i, s, a = Kind.DOUBLE, Kind.INTEGER, Kind.STRING, Kind.DOUBLE_ARRAY
     specs = [
         ParamSpec('gains', s, 'gain preset of tab:gainsets selecting k and a for both sides',
@@ -213,6 +213,27 @@ def _shared() -> list[ParamSpec]:
                   'switch_times)', 'N', low=-1e5, high=1e5, min_length=1),
         ParamSpec('environment.force', a, 'exogenous environment force f_e* on the slave, '
                   'task-space [x, y]', 'N', low=-1e5, high=1e5, length=2),
+        ParamSpec('safety.position_min', a, 'lowest plausible joint angle of an incoming sample '
+                  '(remote state or driver measurement), per joint', 'rad', low=-1e3, high=1e3,
+                  length=2),
+        ParamSpec('safety.position_max', a, 'highest plausible joint angle of an incoming '
+                  'sample, per joint', 'rad', low=-1e3, high=1e3, length=2),
+        ParamSpec('safety.velocity_limit', d, 'largest plausible |joint velocity| of an incoming '
+                  'sample', 'rad/s', low=0.0, low_open=True, high=1e4),
+        ParamSpec('safety.force_limit', d, 'largest plausible magnitude of an operator force '
+                  'sample', 'N', low=0.0, low_open=True, high=1e6),
+        ParamSpec('safety.future_tolerance', d, 'a sample stamped later than the receiver\'s '
+                  'clock by more than this is refused', 's', low=0.0, high=10.0),
+        ParamSpec('safety.remote_timeout', d, 'how much older than the configured delay the '
+                  'newest remote sample may get before the side holds; an arriving sample older '
+                  'than delay + this is stale and dropped', 's', low=0.0, low_open=True, high=10.0),
+        ParamSpec('safety.state_timeout', d, 'driver mode: with no fresh local joint state for '
+                  'this long the command is zero effort and the side holds', 's', low=0.0,
+                  low_open=True, high=10.0),
+        ParamSpec('safety.hold_damping', d, 'joint damping of the hold mode, which brings the arm '
+                  'to rest while the link is lost', 'N m s/rad', low=0.0, high=1e4),
+        ParamSpec('safety.ramp_time', d, 'ramp of the torque into and out of the hold mode', 's',
+                  low=0.0, high=10.0),
         ParamSpec('lmi.min_decay_rate', d, 'smallest guaranteed decay rate alpha for which the '
                   'configured delays count as certified', '1/s', low=0.0, low_open=True,
                   high=1e3),
