@@ -126,6 +126,6 @@ def test_safety_position_window_must_be_ordered(config: TeleopConfig) -> None:
                                       'safety.position_max': [-0.4, 0.5]})
     assert narrow.safety.position_min == (-0.5, -0.5)
     assert narrow.safety.position_max == (-0.4, 0.5)
-    with pytest.raises(ConfigError, match='joint 1 has \\[0.5, 0.4\\]'):
+    with pytest.raises(ConfigError, match=r'joint 1 has \[0.5, 0.4\]'):
         config.with_overrides(**{'safety.position_min': [0.5, -0.5],
                                  'safety.position_max': [0.4, 0.5]})
