@@ -8,7 +8,6 @@ then stop them with SIGINT and check their exit codes. Every test uses its own
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
 import subprocess
@@ -27,6 +26,8 @@ from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.utilities import try_shutdown
 
+from teleop_bringup.dds_env import RANGE_ENV, DdsEnvironment, launcher_environment
+from teleop_bringup.processes import NodeProcess
 from teleop_bringup.workspace import package_dirs
 from teleop_core.config import load_config
 from teleop_core.stepper import warm_kernels as _warm
@@ -37,43 +38,18 @@ CONFIG = REPO / 'config' / 'teleop.yaml'
 
 def child_env(domain_id: int) -> dict[str, str]:
     """Environment of a node process: this worktree's packages first, an isolated domain."""
-    env = dict(os.environ)
-    paths = [str(p) for p in package_dirs(REPO / 'src')]
-    env['PYTHONPATH'] = os.pathsep.join([*paths, env.get('PYTHONPATH', '')])
-    env['ROS_DOMAIN_ID'] = str(domain_id)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    dds = DdsEnvironment({RANGE_ENV: 'LOCALHOST'})
+    env = launcher_environment(os.environ, domain_id, dds, package_dirs(REPO / 'src'))
     env['PYTHONUNBUFFERED'] = '1'
     return env
 
 
-@dataclass
-class Proc:
-    """A child process in its own process group, with its output captured to a file."""
-
-    name: str
-    argv: list[str]
-    log: Path
-    popen: subprocess.Popen[bytes] | None = None
-
-    def start(self, env: dict[str, str]) -> None:
-        """Start it."""
-        with self.log.open('wb') as out:
-            self.popen = subprocess.Popen(self.argv, env=env, stdout=out,
-                                          stderr=subprocess.STDOUT, start_new_session=True)
-
-    @property
-    def pid(self) -> int:
-        """Process id (also the process group id)."""
-        assert self.popen is not None
-        return self.popen.pid
+class Proc(NodeProcess):
+    """A child process of a test: :class:`NodeProcess` with checks on its output."""
 
     def output(self) -> str:
         """Everything it printed so far."""
         return self.log.read_text(encoding='utf-8', errors='replace')
-
-    def running(self) -> bool:
-        """Whether it is still alive."""
-        return self.popen is not None and self.popen.poll() is None
 
     def wait_for_output(self, text: str, timeout: float) -> None:
         """Wait until it has printed ``text``; fail at once if it exits first."""
@@ -85,32 +61,14 @@ class Proc:
                 self.output()
             time.sleep(0.1)
 
-    def send(self, sig: int) -> None:
-        """Send ``sig`` to its process group."""
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(self.pid, sig)
+    def stop(self, first: int = signal.SIGINT, grace: float = 8.0,
+             escalate: float = 3.0) -> int:
+        """Send ``first``, wait ``grace`` s, then escalate; returns the exit code.
 
-    def wait(self, timeout: float) -> int | None:
-        """Exit code, or None if it is still running after ``timeout``."""
-        assert self.popen is not None
-        try:
-            return self.popen.wait(timeout)
-        except subprocess.TimeoutExpired:
-            return None
-
-    def stop(self, sig: int = signal.SIGINT, timeout: float = 8.0) -> int:
-        """Send ``sig``, wait; kill the group if it does not end. Returns the exit code."""
-        if self.popen is None:
-            return 0
-        if self.popen.poll() is None:
-            self.send(sig)
-        code = self.wait(timeout)
-        if code is None:
-            self.send(signal.SIGKILL)
-            code = self.popen.wait(5.0)
-            return -9 if code == 0 else code
-        self.send(signal.SIGKILL)  # nothing may survive in the group
-        return code
+        A process that needed more than ``first`` never counts as a clean exit (-9 for 0).
+        """
+        code = super().stop(first, grace, escalate)
+        return -9 if self.forced and code == 0 else code
 
 
 def node_argv(module: str, *params: str, config: Path | None = CONFIG) -> list[str]:
@@ -134,8 +92,7 @@ def processes(procs: Sequence[Proc], domain_id: int) -> Iterator[Sequence[Proc]]
     finally:
         for p in procs:
             if p.running():
-                p.send(signal.SIGKILL)
-                p.wait(5.0)
+                p.kill(5.0)
 
 
 @dataclass
@@ -222,7 +179,6 @@ def probe(domain_id: int) -> Iterator[Probe]:
         p.close()
 
 
-
 def launcher_argv(*args: str) -> list[str]:
     """``python -m teleop_bringup.launcher ...`` (what the ``teleop-launch`` script runs)."""
     return [sys.executable, '-m', 'teleop_bringup.launcher', *args]
@@ -255,3 +211,14 @@ def cmdline(pid: int) -> str:
 def warm_kernels() -> None:
     """Compile or load the numba kernels once, so node processes find them in the disk cache."""
     _warm(load_config(CONFIG))
+
+
+def realtime_privilege(priority: int) -> bool:
+    """Whether a process started from here may run at SCHED_FIFO ``priority``.
+
+    Tried in a short child process, so this one keeps its scheduling: root, CAP_SYS_NICE or an
+    RLIMIT_RTPRIO of at least ``priority`` all pass.
+    """
+    probe = f'import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param({priority}))'
+    return subprocess.run([sys.executable, '-c', probe], check=False, capture_output=True,
+                          timeout=30).returncode == 0
