@@ -83,7 +83,7 @@ def run(duration: float, gains: str | None, arm: str, latency: float, *, domain:
     bag = tmp / 'bag'
     argv = [sys.executable, '-m', 'teleop_bringup.launcher', '--config', str(config),
             '--duration', str(duration), '--bag', str(bag), '--domain-id', str(domain),
-            '--arm', arm, '--arm-latency', str(latency), '--compare', *extra]
+            '--arm', arm, '--diagnostics', '--arm-latency', str(latency), '--compare', *extra]
     if gains:
         argv += ['--gains', gains]
     log = tmp / 'launcher.log'

@@ -58,18 +58,16 @@ def _console_scripts(pkg: str) -> dict[str, str]:
 def test_launch_file_starts_executables_the_packages_install() -> None:
     """The launch file starts only executables that its packages install.
 
-    Every Node(package=..., executable=...) is a console script of that package, and every
-    entry point names an importable callable.
+    Its nodes are those of the node plan (``teleop_bringup.plan``, which teleop-launch starts
+    too): every (package, executable) is a console script of that package, and every entry
+    point names an importable callable.
     """
     import importlib
 
-    tree = ast.parse((ROOT / 'src' / 'teleop_bringup' / 'launch' / 'teleop.launch.py').read_text())
-    nodes = []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Call) and getattr(node.func, 'id', None) == 'Node':
-            kw = {k.arg: ast.literal_eval(k.value) for k in node.keywords
-                  if k.arg in ('package', 'executable')}
-            nodes.append((kw['package'], kw['executable']))
+    from teleop_bringup.plan import PlanOptions, node_plan
+
+    nodes = [(n.package, n.executable) for arm in ('sim', 'driver')
+             for n in node_plan(PlanOptions(bag='bag', arm=arm))]
     assert {exe for _, exe in nodes} >= {'master', 'slave', 'channel', 'operator', 'recorder'}
     for pkg, exe in nodes:
         assert exe in _console_scripts(pkg), (pkg, exe)

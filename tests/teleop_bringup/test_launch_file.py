@@ -2,28 +2,36 @@
 
 ``launch`` and ``launch_ros`` are not installable here, so the file runs against minimal
 stand-ins that record what it asks for (the actions it builds and their arguments); what is
-checked is the file's own logic: the LMI gate, the node set, the parameter files, the shared
-start time and the environment of every node.
+checked is the file's own logic (the LMI gate, the node set, the parameter files, the shared
+start time, the environment of every node) and that it asks for what ``teleop-launch`` puts on
+its node command lines.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import os
 import sys
 import types
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 
+from teleop_bringup import steps
+from teleop_bringup.cli import parse_args
+from teleop_bringup.dds_env import RANGE_ENV, TRANSPORT_ENV, dds_environment
 from teleop_bringup.dds_profile import PROFILE_ENV
-from teleop_bringup.launcher import TIMED_NODES, _parser, node_plan
 from teleop_runtime.runner import RT_PRIORITY_ENV
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / 'config' / 'teleop.yaml'
+TIMED = {'recorder', 'operator', 'master', 'slave', 'master_arm', 'slave_arm'}
+"""The nodes that run the scenario clock (the channel only forwards, at stamp + delay)."""
 
 
 @dataclass
@@ -48,6 +56,11 @@ class _Opaque:
     function: Any
 
 
+@dataclass
+class _Unset:
+    name: str
+
+
 class _Config:
     def __init__(self, name: str):
         self.name = name
@@ -61,7 +74,8 @@ def launch_file(monkeypatch: pytest.MonkeyPatch) -> types.ModuleType:
     """The launch file, imported against stand-ins of launch and launch_ros."""
     stubs = {
         'launch': {'LaunchDescription': list},
-        'launch.actions': {'DeclareLaunchArgument': _Arg, 'OpaqueFunction': _Opaque},
+        'launch.actions': {'DeclareLaunchArgument': _Arg, 'OpaqueFunction': _Opaque,
+                           'UnsetEnvironmentVariable': _Unset},
         'launch.substitutions': {'LaunchConfiguration': _Config},
         'launch_ros': {},
         'launch_ros.actions': {'Node': _Node},
@@ -80,15 +94,42 @@ def launch_file(monkeypatch: pytest.MonkeyPatch) -> types.ModuleType:
     return module
 
 
-def _nodes(launch_file: types.ModuleType, monkeypatch: pytest.MonkeyPatch,
-           **overrides: str) -> list[_Node]:
+def _entities(launch_file: types.ModuleType, monkeypatch: pytest.MonkeyPatch,
+              **overrides: str) -> list[Any]:
+    """What the launch file's OpaqueFunction returns for these launch arguments."""
     monkeypatch.delenv(PROFILE_ENV, raising=False)
     entities = launch_file.generate_launch_description()
     context = {e.name: e.default_value for e in entities if isinstance(e, _Arg)}
     context.update({'config': str(CONFIG), **overrides})
     (opaque,) = [e for e in entities if isinstance(e, _Opaque)]
-    nodes: list[_Node] = opaque.function(context)
-    return nodes
+    out: list[Any] = opaque.function(context)
+    return out
+
+
+def _nodes(launch_file: types.ModuleType, monkeypatch: pytest.MonkeyPatch,
+           **overrides: str) -> list[_Node]:
+    return [e for e in _entities(launch_file, monkeypatch, **overrides) if isinstance(e, _Node)]
+
+
+def _launcher_nodes(tmp_path: Path, *argv: str) -> dict[str, dict[str, Any]]:
+    """What teleop-launch would start, read back from its node command lines (no process)."""
+    args = parse_args(['--config', str(CONFIG), *argv])
+    prep = steps.prepare(args)
+    dds = dds_environment(args.transport, prep.profile, os.environ)
+    plan = steps.launcher_plan(prep, tmp_path, tmp_path / 'bag', dds)
+    out = {}
+    for node, proc in zip(plan, steps.node_processes(plan, args.config, tmp_path), strict=True):
+        argv_ = proc.argv
+        values = {}
+        for flag, item in pairwise(argv_):
+            if flag == '-p':
+                scoped, _, raw = item.partition(':=')
+                assert scoped.startswith(f'{proc.name}:'), item  # scoped to its own node
+                values[scoped.partition(':')[2]] = yaml.safe_load(raw)
+        out[proc.name] = {'module': argv_[argv_.index('-m') + 1],
+                          'params_file': argv_[argv_.index('--params-file') + 1],
+                          'values': values, 'env': node.env}
+    return out
 
 
 def _module(package: str, executable: str) -> str:
@@ -98,29 +139,52 @@ def _module(package: str, executable: str) -> str:
     return ep.value.split(':')[0]
 
 
-@pytest.mark.parametrize('arm', ['sim', 'driver'])
+@pytest.mark.parametrize(('arm', 'gains'), [('sim', ''), ('driver', 'low')])
 def test_same_nodes_as_teleop_launch(launch_file: types.ModuleType,
                                      monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
-                                     arm: str) -> None:
-    nodes = _nodes(launch_file, monkeypatch, arm=arm)
-    args = _parser().parse_args(['--config', str(CONFIG), '--arm', arm])
-    plan = node_plan(args, str(CONFIG), tmp_path, tmp_path / 'bag', [])
+                                     arm: str, gains: str) -> None:
+    nodes = _nodes(launch_file, monkeypatch, arm=arm, gains=gains)
+    launcher = _launcher_nodes(tmp_path, '--arm', arm, *(['--gains', gains] if gains else []))
+    # The same nodes, and each starts the module its entry point names (what ros2 run runs).
     assert {(n.name, _module(n.package, n.executable)) for n in nodes} == \
-        {(p.name, p.module) for p in plan}
+        {(name, n['module']) for name, n in launcher.items()}
+    assert {'master_arm', 'slave_arm'} <= set(launcher) if arm == 'driver' else \
+        not {'master_arm', 'slave_arm'} & set(launcher)
     starts = set()
     for node in nodes:
         assert node.parameters[0] == str(CONFIG), node  # the one parameter file
         values = {k: v for p in node.parameters[1:] for k, v in p.items()}
-        if node.name in TIMED_NODES:
+        if node.name in TIMED:
             starts.add(values['start_time_ns'])
         else:
             assert 'start_time_ns' not in values, node
         if node.name in ('master', 'slave'):
             assert values['arm'] == arm
+        if gains:
+            assert values['gains'] == gains
         # Every node at the same real-time level, with the project's Fast DDS profile.
         assert node.additional_env[RT_PRIORITY_ENV] == '10', node
         assert node.additional_env[PROFILE_ENV] == str(REPO / 'config' / 'fastdds.xml'), node
+        # What teleop-launch passes on the command line, apart from what only it does: nodes
+        # idle until the start time after discovery, statistics files, its own bag and source.
+        ours = launcher[node.name]
+        assert Path(ours['params_file']) == CONFIG
+        assert node.additional_env == ours['env'], node.name
+        mine = dict(ours['values'])
+        if node.name in TIMED:
+            assert mine.pop('start_time_ns') == -1
+        assert Path(mine.pop('stats_file')) == tmp_path / f'{node.name}.json'
+        if node.name == 'recorder':
+            assert mine.pop('bag') == str(tmp_path / 'bag')
+            values.pop('bag')
+            values['custom_data'] = [c for c in values['custom_data']
+                                     if not c.startswith('teleop.source=')]
+            mine['custom_data'] = [c for c in mine['custom_data']
+                                   if not c.startswith('teleop.source=')]
+        values.pop('start_time_ns', None)
+        assert values == mine, node.name
     assert len(starts) == 1  # one common scenario start
+    assert starts.pop() > 0
 
 
 def test_gate_refuses_uncertified_delays_unless_forced(launch_file: types.ModuleType,
@@ -148,5 +212,32 @@ def test_gate_refuses_uncertified_delays_unless_forced(launch_file: types.Module
 
 def test_dds_profile_none_leaves_fast_dds_defaults(launch_file: types.ModuleType,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    nodes = _nodes(launch_file, monkeypatch, dds_profile='none')
+    entities = _entities(launch_file, monkeypatch, dds_profile='none')
+    nodes = [e for e in entities if isinstance(e, _Node)]
+    assert nodes
     assert all(PROFILE_ENV not in n.additional_env for n in nodes)
+    # ... and a profile named in the caller's environment is unset before any node starts.
+    assert entities.index(_Unset(PROFILE_ENV)) < entities.index(nodes[0])
+
+
+@pytest.mark.parametrize('transport', ['default', 'UDPv4', 'SHM'])
+def test_transport_as_in_teleop_launch(launch_file: types.ModuleType,
+                                       monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+                                       transport: str) -> None:
+    monkeypatch.delenv(RANGE_ENV, raising=False)
+    nodes = _nodes(launch_file, monkeypatch, transport=transport)
+    launcher = _launcher_nodes(tmp_path, '--diagnostics', '--transport', transport)
+    for node in nodes:
+        assert node.additional_env == launcher[node.name]['env'], node.name
+        if transport == 'default':  # what rmw_fastrtps picks, on localhost only
+            assert TRANSPORT_ENV not in node.additional_env
+            assert node.additional_env[RANGE_ENV] == 'LOCALHOST'
+        else:
+            assert node.additional_env[TRANSPORT_ENV] == transport
+            assert node.additional_env[RANGE_ENV] == 'SUBNET'
+
+
+def test_unknown_transport_stops_the_launch(launch_file: types.ModuleType,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    with pytest.raises(ValueError, match="transport 'DEFAULT' is not one of"):
+        _nodes(launch_file, monkeypatch, transport='DEFAULT')

@@ -50,7 +50,8 @@ def test_full_system_synchronizes_delivers_on_time_and_records(tmp_path: Path,
     bag = tmp_path / 'bag'
     launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration',
                                               str(duration), '--bag', str(bag), '--domain-id',
-                                              str(domain)), tmp_path / 'launcher.log')
+                                              str(domain), '--diagnostics'),
+                    tmp_path / 'launcher.log')
     with probe(domain) as pr, processes([launcher], domain):
         topics = ['/master/joint_states', '/slave/joint_states', '/master/remote_state',
                   '/slave/remote_state']
@@ -166,8 +167,8 @@ def test_transport_option_takes_effect(tmp_path: Path, kernels: None) -> None:
     """--transport UDPv4 leaves every node without a shared-memory port (default: with one)."""
     domain = 55
     launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration', '3',
-                                              '--domain-id', str(domain), '--transport',
-                                              'UDPv4', '--dds-profile', 'none'),
+                                              '--domain-id', str(domain), '--diagnostics',
+                                              '--transport', 'UDPv4', '--dds-profile', 'none'),
                     tmp_path / 'launcher.log')
     with processes([launcher], domain):
         launcher.wait_for_output('running for', 40.0)

@@ -1,0 +1,157 @@
+"""Certify the delays, start every node as its own process, run, stop in order, report.
+
+The command line of ``teleop-launch`` (:mod:`teleop_bringup.launcher` is its entry point):
+the argument parser, the exit codes and :func:`main`, which calls the steps of
+:mod:`teleop_bringup.steps` in order. Only the standard library is imported before the
+arguments are parsed, so ``--help`` and usage errors answer at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from teleop_bringup.dds_env import DEFAULT_TRANSPORT, TRANSPORTS
+from teleop_bringup.dds_profile import PROFILE_ENV
+from teleop_core.schema import GAIN_PRESETS
+
+__all__ = ['DIAGNOSTIC_DEFAULTS', 'EXIT_CONFIG', 'EXIT_DIED', 'EXIT_REFUSED', 'EXIT_STOP',
+           'build_parser', 'main', 'parse_args']
+
+EXIT_REFUSED = 1
+"""The LMI gate did not certify the delays (and ``--force`` was not given)."""
+EXIT_CONFIG = 2
+"""Bad configuration, DDS profile or bag directory: nothing was started."""
+EXIT_DIED = 3
+"""A node died, or the start-up failed; the other nodes were stopped."""
+EXIT_STOP = 4
+"""Interrupted, a node exited with an error at the stop, or the bag gave no metrics."""
+
+ARM_MODES = ('sim', 'driver')
+"""``teleop_runtime.node_schema.ARM_MODES``, written out because that module loads numpy (a test
+checks that they agree)."""
+
+DIAGNOSTICS = '--diagnostics'
+DIAGNOSTIC_DEFAULTS = {'transport': DEFAULT_TRANSPORT, 'compare': False, 'lead': 1.0,
+                       'arm_latency': 0.0}
+"""Destination and default of each option that needs ``--diagnostics``."""
+
+
+def build_parser(show_diagnostics: bool = False) -> argparse.ArgumentParser:
+    """The parser; the diagnostics options are listed in ``--help`` only when asked for."""
+    epilog = None if show_diagnostics else (f'teleop-launch {DIAGNOSTICS} --help lists the '
+                                            'options of measurement runs.')
+    p = argparse.ArgumentParser(prog='teleop-launch', description=__doc__.split('\n\n')[0],
+                                epilog=epilog)
+    p.add_argument('--config', required=True, metavar='FILE',
+                   help='ROS 2 parameter file (config/teleop.yaml)')
+    p.add_argument('--gains', choices=GAIN_PRESETS, help='gain preset (default: the file\'s)')
+    p.add_argument('--duration', type=float, metavar='S',
+                   help='run length, s (default: scenario.duration)')
+    p.add_argument('--bag', metavar='DIR',
+                   help='directory of the new bag (default: a temporary one, removed)')
+    p.add_argument('--force', action='store_true',
+                   help='start even when the delays are not certified (loud warning, recorded)')
+    p.add_argument('--arm', choices=ARM_MODES, default='sim',
+                   help="arm backend: built-in model, or 'driver' with one arm_sim per side")
+    p.add_argument('--set', action='append', metavar='NAME=VALUE',
+                   help='override a scenario parameter (repeatable)')
+    p.add_argument('--domain-id', type=int, metavar='N',
+                   help='ROS_DOMAIN_ID (default: a random one, 1-39)')
+    p.add_argument('--startup-timeout', type=float, default=30.0, metavar='S',
+                   help='seconds the nodes may take to start and be discovered')
+    p.add_argument('--realtime-priority', type=int, default=10, metavar='PRIO',
+                   help='SCHED_RR priority of every node process (0 = normal scheduling, also '
+                   'the fallback without the privilege)')
+    p.add_argument('--dds-profile', metavar='FILE|none',
+                   help=f'Fast DDS XML profile of every node (default: the one named by '
+                   f"{PROFILE_ENV}, else fastdds.xml beside --config; 'none': Fast DDS "
+                   'defaults)')
+    p.add_argument(DIAGNOSTICS, action='store_true',
+                   help='measurement run: also watch for host stalls and report them')
+    _add_diagnostics(p, show_diagnostics)
+    return p
+
+
+def _add_diagnostics(p: argparse.ArgumentParser, show: bool) -> None:
+    """Options of measurement runs: accepted with ``--diagnostics``, listed only with it."""
+    group = p.add_argument_group('diagnostics (with --diagnostics)')
+    d = DIAGNOSTIC_DEFAULTS
+
+    def shown(text: str) -> str:
+        return text if show else argparse.SUPPRESS
+
+    group.add_argument('--transport', choices=TRANSPORTS, default=d['transport'],
+                       help=shown("Fast DDS builtin transport of the nodes ('default': what "
+                                  'rmw_fastrtps picks; UDPv4 or SHM also set '
+                                  'ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET)'))
+    group.add_argument('--compare', action='store_true',
+                       help=shown('also run the offline simulator on the same scenario and '
+                                  'compare the mean |e1|'))
+    group.add_argument('--lead', type=float, default=d['lead'], metavar='S',
+                       help=shown('seconds between the start command and the scenario start '
+                                  f"(default {d['lead']:g})"))
+    group.add_argument('--arm-latency', type=float, default=d['arm_latency'], metavar='S',
+                       help=shown('extra command latency of the arm_sim nodes (--arm driver)'))
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """Parse the command line (exits 2 with a usage message on a bad one)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(show_diagnostics=DIAGNOSTICS in argv)
+    args = parser.parse_args(argv)
+    if not args.diagnostics:
+        given = [name for name, default in DIAGNOSTIC_DEFAULTS.items()
+                 if getattr(args, name) != default]
+        if given:
+            options = ', '.join('--' + name.replace('_', '-') for name in given)
+            parser.error(f'{options} needs {DIAGNOSTICS} (an option of measurement runs)')
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``teleop-launch``; returns the exit code."""
+    args = parse_args(argv)
+    # Imported after parsing: a run loads rclpy, numba and cvxpy, --help loads none of them.
+    from teleop_bringup.errors import NoMetricsError, NotCertifiedError, OutputExistsError
+    from teleop_core.bag import BagError
+    from teleop_core.errors import ConfigError
+    from teleop_runtime.errors import DdsProfileError
+
+    try:
+        return _launch(args)
+    except ConfigError as exc:
+        print(f'teleop-launch: configuration error: {exc}', file=sys.stderr)
+        return EXIT_CONFIG
+    except (DdsProfileError, OutputExistsError) as exc:
+        print(f'teleop-launch: {exc}', file=sys.stderr)
+        return EXIT_CONFIG
+    except NotCertifiedError as exc:
+        print(f'teleop-launch: {exc}', file=sys.stderr)
+        return EXIT_REFUSED
+    except (BagError, NoMetricsError) as exc:
+        print(f'teleop-launch: {exc}', file=sys.stderr)
+        return EXIT_STOP
+    except KeyboardInterrupt:
+        print('teleop-launch: interrupted, stopping the nodes', file=sys.stderr)
+        return EXIT_STOP
+
+
+def _launch(args: argparse.Namespace) -> int:
+    """The steps in order; the exit code of a run that got past :func:`steps.prepare`."""
+    from teleop_bringup import steps
+
+    prepared = steps.prepare(args)
+    started = steps.start(prepared)
+    outcome = steps.run(prepared, started)
+    failed = steps.failed_nodes(started, outcome)
+    if outcome.died is not None or outcome.failure is not None:
+        return EXIT_DIED
+    if outcome.interrupted:
+        return EXIT_STOP
+    steps.report(prepared, started, outcome)
+    if failed:
+        return EXIT_STOP
+    steps.clean_up(started)
+    return 0

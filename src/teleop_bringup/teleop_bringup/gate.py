@@ -1,0 +1,67 @@
+"""The LMI gate of a run: certify the configured delays before any node starts.
+
+``teleop_lmi.certify(config, condition='sound')`` decides; an uncertified run starts only when
+forced, and then carries a loud warning, also stored in the bag's ``custom_data``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from teleop_core.config import TeleopConfig
+from teleop_core.topics import (
+    CUSTOM_CERTIFICATE,
+    CUSTOM_DDS_PROFILE,
+    CUSTOM_WARNING,
+    run_metadata,
+)
+from teleop_lmi import certify
+
+__all__ = ['Gate', 'certify_config', 'forced_warning', 'run_custom_data']
+
+
+@dataclass(frozen=True)
+class Gate:
+    """Verdict of the LMI certificate on the configured delays."""
+
+    certified: bool
+    message: str
+
+    @property
+    def verdict(self) -> str:
+        """The message, led by CERTIFIED or NOT CERTIFIED (once)."""
+        lead = 'CERTIFIED' if self.certified else 'NOT CERTIFIED'
+        return self.message if self.message.startswith(lead) else f'{lead}: {self.message}'
+
+
+def certify_config(config: TeleopConfig) -> Gate:
+    """Certify the configured delays with the sound LMI.
+
+    :raises ConfigError: the configuration has no equilibrium to certify (EquilibriumError).
+    """
+    cert = certify(config, condition='sound')
+    return Gate(bool(cert.certified), str(cert.message))
+
+
+def forced_warning(gate: Gate) -> str:
+    """The warning of a run started although its delays are not certified."""
+    return ('WARNING: FORCED RUN: the configured delays are NOT certified by the LMI gate '
+            f'({gate.message}); stability is not guaranteed')
+
+
+def run_custom_data(config: TeleopConfig, config_path: str | Path, gate: Gate,
+                    profile: Path | None, source: str) -> list[str]:
+    """``key=value`` entries the recorder stores in the bag's ``custom_data``.
+
+    The run configuration, the gate's verdict (and the warning of a forced run), the Fast DDS
+    profile and which tool started the run; ``teleop-report`` reads them back.
+    """
+    meta = run_metadata(config, config_path=str(Path(config_path).resolve()),
+                        certified=str(gate.certified).lower(), source=source)
+    meta[CUSTOM_CERTIFICATE] = gate.message
+    meta[CUSTOM_DDS_PROFILE] = str(profile or 'none')
+    custom = [f'{key}={value}' for key, value in meta.items()]
+    if not gate.certified:
+        custom.append(f'{CUSTOM_WARNING}={forced_warning(gate)}')
+    return custom

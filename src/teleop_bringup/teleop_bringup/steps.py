@@ -1,0 +1,224 @@
+"""The steps of ``teleop-launch``, each callable on its own: prepare, start, run, report.
+
+:func:`prepare` checks everything that can be checked before a process starts (the
+configuration, the DDS profile, the LMI gate, the bag directory); :func:`start` starts the node
+processes; :func:`run` supervises them through the scenario and stops them; :func:`report`
+prints and stores what the run gave. :mod:`teleop_bringup.cli` calls them in order and turns
+their errors into exit codes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from teleop_bringup.dds_env import DdsEnvironment, dds_environment, launcher_environment
+from teleop_bringup.dds_profile import resolve_dds_profile
+from teleop_bringup.errors import NotCertifiedError, OutputExistsError
+from teleop_bringup.gate import Gate, certify_config, forced_warning, run_custom_data
+from teleop_bringup.plan import PlannedNode, PlanOptions, node_plan, ros_args
+from teleop_bringup.processes import NodeProcess
+from teleop_bringup.run_report import (
+    bag_metrics,
+    compare_offline,
+    host_stalls,
+    node_stats,
+    print_metrics,
+    print_node_stats,
+    write_run_report,
+)
+from teleop_bringup.supervise import RunOutcome, start_nodes, supervise
+from teleop_bringup.workspace import package_dirs
+from teleop_core.config import TeleopConfig, load_config, parse_override
+from teleop_core.stalls import StallMonitor
+from teleop_core.stepper import warm_kernels
+
+__all__ = ['Prepared', 'Started', 'clean_up', 'failed_nodes', 'launcher_plan', 'node_processes',
+           'prepare', 'report', 'run', 'start']
+
+SOURCE = 'teleop-launch'
+"""What the bag's custom_data names as the tool that started the run."""
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A checked run: its configuration, DDS profile and gate verdict."""
+
+    args: argparse.Namespace
+    config: TeleopConfig
+    profile: Path | None
+    profile_why: str
+    gate: Gate
+    bag: Path | None
+    """The bag directory given (None: a temporary one)."""
+    custom_data: list[str]
+    overrides: dict[str, Any]
+    """The ``--set`` values."""
+
+
+@dataclass(frozen=True)
+class Started:
+    """Started node processes, in start order."""
+
+    plan: list[PlannedNode]
+    procs: list[NodeProcess]
+    domain_id: int
+    run_dir: Path
+    """Logs and statistics files of the nodes."""
+    bag: Path
+    monitor: StallMonitor | None
+    """The host-stall monitor (with ``--diagnostics``)."""
+
+
+def prepare(args: argparse.Namespace) -> Prepared:
+    """Load the configuration, choose the DDS profile and run the LMI gate.
+
+    Prints the gate's verdict (and the warning of a forced run).
+
+    :raises ConfigError: a configuration value is bad, or the loop has no equilibrium.
+    :raises DdsProfileError: the DDS profile is missing or not a Fast DDS profile.
+    :raises NotCertifiedError: the delays are not certified and ``--force`` was not given.
+    :raises OutputExistsError: the bag directory exists already.
+    """
+    overrides = dict(parse_override(t) for t in args.set or [])
+    config = load_config(args.config, gains=args.gains, duration=args.duration,
+                         overrides=overrides)
+    profile, why = resolve_dds_profile(args.dds_profile, args.config, os.environ)
+    gate = certify_config(config)
+    print(f'LMI gate: {gate.verdict}')
+    if not gate.certified:
+        if not args.force:
+            raise NotCertifiedError('refusing to start: the configured delays are not '
+                                    'certified (use --force to run anyway)')
+        print('!' * 78 + f'\n{forced_warning(gate)}\n' + '!' * 78, file=sys.stderr)
+    bag = Path(args.bag) if args.bag is not None else None
+    if bag is not None and bag.exists():
+        raise OutputExistsError(f'bag directory {bag} exists already, not overwriting')
+    return Prepared(args, config, profile, why, gate, bag,
+                    run_custom_data(config, args.config, gate, profile, SOURCE), overrides)
+
+
+def start(prep: Prepared) -> Started:
+    """Start every node process (idle until :func:`run` gives them the start time)."""
+    args = prep.args
+    # Load the compiled kernels once here, so that every node finds them in the on-disk cache.
+    warm_kernels(prep.config)
+    domain = args.domain_id if args.domain_id is not None else random.randint(1, 39)
+    run_dir = Path(tempfile.mkdtemp(prefix='teleop-run-'))
+    bag = prep.bag if prep.bag is not None else run_dir / 'bag'
+    bag.parent.mkdir(parents=True, exist_ok=True)
+    dds = dds_environment(args.transport, prep.profile, os.environ)
+    for note in dds.notes:
+        print(f'teleop-launch: {note}', file=sys.stderr)
+    print(f'DDS profile: {prep.profile or "none"} ({prep.profile_why})')
+    plan = launcher_plan(prep, run_dir, bag, dds)
+    procs = node_processes(plan, args.config, run_dir)
+    base = launcher_environment(os.environ, domain, dds, package_dirs())
+    print(f'starting {len(procs)} nodes on ROS_DOMAIN_ID={domain} (logs in {run_dir})',
+          flush=True)
+    start_nodes(procs, {n.name: {**base, **n.env} for n in plan})
+    return Started(plan, procs, domain, run_dir, bag, _monitor(args))
+
+
+def launcher_plan(prep: Prepared, run_dir: Path, bag: Path,
+                  dds: DdsEnvironment) -> list[PlannedNode]:
+    """The node plan of ``teleop-launch``: idle nodes, statistics files in ``run_dir``."""
+    args = prep.args
+    return node_plan(PlanOptions(
+        bag=str(bag), custom_data=prep.custom_data, arm=args.arm, gains=args.gains,
+        duration=args.duration, overrides=prep.overrides, arm_latency=args.arm_latency,
+        stats_dir=run_dir, realtime_priority=args.realtime_priority, env=dds.values))
+
+
+def node_processes(plan: list[PlannedNode], config: str | Path,
+                   log_dir: Path) -> list[NodeProcess]:
+    """One ``python -m <module> --ros-args ...`` process per node, logging to ``log_dir``."""
+    params_file = Path(config).resolve()
+    return [NodeProcess(n.name, [sys.executable, '-m', n.module, *ros_args(n, params_file)],
+                        log_dir / f'{n.name}.log') for n in plan]
+
+
+def _monitor(args: argparse.Namespace) -> StallMonitor | None:
+    """The host-stall monitor of a ``--diagnostics`` run.
+
+    One level above every node: then only the host can make it wake late.
+    """
+    if not args.diagnostics:
+        return None
+    prio = args.realtime_priority
+    return StallMonitor(priority=prio + 1 if prio > 0 else 0)
+
+
+def run(prep: Prepared, started: Started) -> RunOutcome:
+    """Discovery, common start time, the scenario, then every node stopped in order."""
+    args = prep.args
+    return supervise(started.procs, {n.name for n in started.plan if n.timed},
+                     domain_id=started.domain_id, startup_timeout=args.startup_timeout,
+                     lead=args.lead, duration=prep.config.duration, monitor=started.monitor)
+
+
+def failed_nodes(started: Started, outcome: RunOutcome) -> list[NodeProcess]:
+    """The nodes that died or exited with an error, each named with the tail of its log."""
+    if outcome.died is not None:
+        died = outcome.died
+        print(f"teleop-launch: node '{died.name}' died (exit code {died.returncode}); "
+              f'stopped the rest. Its log: {died.log}', file=sys.stderr)
+        _tail(died.log)
+        return [died]
+    bad = [p for p in started.procs if p.returncode not in (0, None)]
+    for proc in bad:
+        print(f"teleop-launch: node '{proc.name}' exited with code {proc.returncode}; log "
+              f'{proc.log}', file=sys.stderr)
+        _tail(proc.log)
+    return bad
+
+
+def report(prep: Prepared, started: Started, outcome: RunOutcome) -> dict[str, Any]:
+    """Print the node statistics, host stalls and metrics; store them with a kept bag.
+
+    :raises BagError: the bag cannot be opened.
+    :raises NoMetricsError: the bag holds no common master/slave samples.
+    """
+    config, start_ns = prep.config, outcome.start_ns
+    print('nodes:')
+    stats = node_stats(started.run_dir)
+    print_node_stats(stats)
+    out: dict[str, Any] = {
+        'config': str(prep.args.config), 'gains': config.gains, 'start_time_ns': start_ns,
+        'duration': config.duration, 'domain_id': started.domain_id,
+        'dds_profile': str(prep.profile) if prep.profile else None,
+        'gate': {'certified': prep.gate.certified, 'message': prep.gate.message,
+                 'forced': not prep.gate.certified},
+        'nodes': stats}
+    if started.monitor is not None:
+        out['host_stalls'] = host_stalls(started.monitor, stats, config, start_ns)
+    metrics = bag_metrics(started.bag, (start_ns, start_ns + round(config.duration * 1e9)))
+    print_metrics(metrics)
+    out['metrics'] = metrics.to_dict()
+    if prep.args.compare:
+        out.update(compare_offline(config, metrics))
+    if prep.bag is not None:
+        path = write_run_report(prep.bag, out)
+        print(f'bag: {prep.bag} (run report {path})')
+    return out
+
+
+def clean_up(started: Started) -> None:
+    """Remove the logs and statistics of a run that went well (and a temporary bag)."""
+    shutil.rmtree(started.run_dir, ignore_errors=True)
+
+
+def _tail(path: Path, lines: int = 15) -> None:
+    try:
+        text = path.read_text(encoding='utf-8', errors='replace').splitlines()
+    except OSError:
+        return
+    for line in text[-lines:]:
+        print(f'    | {line}', file=sys.stderr)
