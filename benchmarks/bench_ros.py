@@ -9,8 +9,9 @@ max), loss and order, and the distributed versus offline mean |e1|.
     python benchmarks/bench_ros.py --driver-sweep [--gains low,baseline] [-- --force]
     python benchmarks/bench_ros.py --sampling-table      # the same loop offline (no DDS)
 
-Goals (issue 4): 1 kHz publish with zero loss, delay error p99 <= 0.5 ms, the whole system
-under 1.2 cores, the local loop at 4 kHz or more per side.
+Goals: 1 kHz publish with zero loss, delay error p99 <= 0.5 ms, the whole system under
+1.2 cores, the local loop at 4 kHz or more per side. The runs are ``--diagnostics`` runs (the
+host-stall monitor, ``--compare``, ``--arm-latency``).
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -28,6 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from teleop_bringup.plan import PlanOptions, node_plan
+from teleop_bringup.processes import NodeProcess
+from teleop_bringup.workspace import package_dirs
 from teleop_core.config import Side, load_config
 from teleop_core.metrics import GainMetrics, gain_metrics
 from teleop_core.stepper import ArmStepper, SideStepper
@@ -38,9 +41,9 @@ TICK = os.sysconf('SC_CLK_TCK')
 
 
 def _env() -> dict[str, str]:
+    """This checkout's packages first, so the launcher and its nodes run this code."""
     env = dict(os.environ)
-    paths = [str(REPO / 'src' / p) for p in ('teleop_core', 'teleop_lmi', 'teleop_master',
-                                             'teleop_slave', 'teleop_channel')]
+    paths = [str(p) for p in package_dirs(REPO / 'src')]
     env['PYTHONPATH'] = os.pathsep.join([*paths, env.get('PYTHONPATH', '')])
     return env
 
@@ -68,12 +71,12 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / TICK
 
 
+NODE_OF_MODULE = {n.module: n.name for n in node_plan(PlanOptions(bag='', arm='driver'))}
+
+
 def _name(cmd: str) -> str:
     module = cmd.split(' -m ', 1)[1].split(maxsplit=1)[0] if ' -m ' in cmd else cmd
-    return {'teleop_master.master': 'master', 'teleop_slave.slave': 'slave',
-            'teleop_channel.channel_node': 'channel', 'teleop_recorder.recorder': 'recorder',
-            'teleop_master.operator_node': 'operator', 'teleop_master.arm_sim': 'master_arm',
-            'teleop_slave.arm_sim': 'slave_arm'}.get(module, module)
+    return NODE_OF_MODULE.get(module, module)
 
 
 def run(duration: float, gains: str | None, arm: str, latency: float, *, domain: int,
@@ -87,9 +90,8 @@ def run(duration: float, gains: str | None, arm: str, latency: float, *, domain:
     if gains:
         argv += ['--gains', gains]
     log = tmp / 'launcher.log'
-    with log.open('wb') as out:
-        proc = subprocess.Popen(argv, env=_env(), stdout=out, stderr=subprocess.STDOUT,
-                                start_new_session=True)
+    proc = NodeProcess('launcher', argv, log)
+    proc.start(_env())
     try:
         while b'running for' not in log.read_bytes():
             if proc.poll() is not None:
@@ -105,9 +107,8 @@ def run(duration: float, gains: str | None, arm: str, latency: float, *, domain:
         w1 = time.monotonic()
         proc.wait(duration + 120)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, 9)
-            proc.wait()
+        if proc.running():
+            proc.kill()
     text = log.read_text()
     if proc.returncode != 0:
         raise RuntimeError(f'launcher exit {proc.returncode}:\n{text}')
