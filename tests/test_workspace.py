@@ -134,3 +134,52 @@ def test_every_entry_point_module_runs_as_main(pkg: str) -> None:
         module = target.partition(':')[0]
         path = ROOT / 'src' / pkg / (module.replace('.', '/') + '.py')
         assert "if __name__ == '__main__':" in path.read_text(), module
+
+
+LONG_MARK = '# Long on purpose:'
+"""A comment that starts with this, right above a function, says why it may exceed the limit."""
+
+MAX_FUNCTION_LINES = 60
+
+
+def _long_functions(path: Path) -> list[str]:
+    """Functions of ``path`` longer than the limit (docstring excluded) without a reason."""
+    text = path.read_text()
+    lines = text.splitlines()
+    out = []
+    for node in ast.walk(ast.parse(text)):
+        if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            continue
+        body = node.body
+        first = body[0]
+        if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and len(body) > 1:
+            first = body[1]
+        length = (node.end_lineno or node.lineno) - first.lineno + 1
+        top = min([node.lineno, *(d.lineno for d in node.decorator_list)])
+        above = lines[max(0, top - 4):top - 1]
+        if length > MAX_FUNCTION_LINES and not any(LONG_MARK in ln for ln in above):
+            out.append(f'{path}:{node.lineno} {node.name} ({length} lines)')
+    return out
+
+
+def test_functions_are_short_or_say_why() -> None:
+    """Every function in src/ fits on a screen, or the comment above it says why not."""
+    found = [f for path in sorted((ROOT / 'src').rglob('*.py')) if path.name != 'setup.py'
+             for f in _long_functions(path)]
+    assert not found, '\n'.join(found)
+
+
+def test_long_function_check_sees_both_sides(tmp_path: Path) -> None:
+    """The check flags a 61-line body, passes a 60-line one and one marked with a reason."""
+    def source(n: int, mark: str = '') -> str:
+        body = ''.join(f'    x{i} = {i}\n' for i in range(n))
+        return f'{mark}def f():\n    """Doc."""\n{body}'
+
+    cases = {'long': source(61), 'fits': source(60), 'marked': source(61, f'{LONG_MARK} why\n')}
+    flagged = set()
+    for name, text in cases.items():
+        path = tmp_path / f'{name}.py'
+        path.write_text(text)
+        if _long_functions(path):
+            flagged.add(name)
+    assert flagged == {'long'}

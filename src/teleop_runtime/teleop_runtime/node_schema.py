@@ -32,6 +32,7 @@ if TYPE_CHECKING:
 __all__ = [
     'ARM_MODES',
     'RELIABILITIES',
+    'START_UNSET',
     'ArmSimParams',
     'ChannelParams',
     'NodeParam',
@@ -45,6 +46,8 @@ __all__ = [
 ]
 
 ARM_MODES = ('sim', 'driver')
+START_UNSET = -1
+"""``start_time_ns`` value of a node that idles until the start time is set at run time."""
 RELIABILITIES = ('reliable', 'best_effort')
 
 P = TypeVar('P', bound='DataclassInstance')
@@ -177,7 +180,7 @@ def _start_time() -> Any:
     return param('ROS time of the scenario start t = 0, shared by all nodes of a run; 0 = when '
                  'the node starts; -1 = idle until it is set at run time, once (teleop-launch '
                  'sets it after discovery)', 0, unit='ns',
-                 low=-1, high=2**63 - 1, read_only=False)
+                 low=START_UNSET, high=2**63 - 1, read_only=False)
 
 
 def _stats_file() -> Any:
