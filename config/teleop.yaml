@@ -25,6 +25,8 @@
       theta_hat0: 0.0               # decision: theta_hat(0) = 0
       d_hat0: 0.0                   # decision: d_hat(0) = 0
       accel_filter_tau: 0.005       # s; remote acceleration from the delayed velocity stream
+      theta_hat_max: 10.0           # projection bound of theta_hat; measured peak 3.1 (docs/safety.md)
+      d_hat_max: 10.0               # N m, projection bound of d_hat; measured peak 4.4
 
     rbf:
       nodes: 50                     # l = 50 Gaussian nodes

@@ -11,6 +11,7 @@ from scipy.integrate import solve_ivp
 from teleop_core.config import ControllerParams, TeleopConfig
 from teleop_core.controller import (
     O_E,
+    O_FAULT,
     O_R,
     O_SAT,
     O_SIG2,
@@ -18,7 +19,10 @@ from teleop_core.controller import (
     O_TAU,
     O_TAU_RAW,
     S_D,
+    S_Q,
     S_QDDR,
+    S_QDR,
+    S_QR,
     S_SIZE,
     S_THETA,
     AdaptiveController,
@@ -29,6 +33,13 @@ from teleop_core.controller import (
 from teleop_core.rbf import RbfNetwork
 
 RNG = np.random.default_rng(3)
+
+
+@pytest.fixture(scope='module')
+def unbounded(config: TeleopConfig) -> TeleopConfig:
+    """The scenario with projection bounds far beyond reach: the adaptive laws as printed."""
+    return config.with_overrides(**{'controller.theta_hat_max': 1e9,
+                                    'controller.d_hat_max': 1e9})
 
 
 def _random_state() -> np.ndarray:
@@ -146,30 +157,30 @@ def test_adaptive_terms_pair_with_their_laws(config: TeleopConfig) -> None:
                                                   abs=1e-300)
 
 
-def test_estimates_settle_where_growth_meets_leakage(config: TeleopConfig) -> None:
+def test_estimates_settle_where_growth_meets_leakage(unbounded: TeleopConfig) -> None:
     """With r held, the estimates reach the fixed points of eq:adapt-theta and eq:adapt-d.
 
     Theta_hat -> lambda |r|^2 ||sigma||^2 / (2 a^2 psi), d_hat -> gamma |r| / upsilon (t large:
     e^{-a t} is gone).
     """
-    c = config.controller
+    c = unbounded.controller
     s = _random_state()
     for k in range(200):
-        out, s = _period(config, s, 50.0 + 0.5 * k, 0.5)
+        out, s = _period(unbounded, s, 50.0 + 0.5 * k, 0.5)
     r = out[O_R:O_R + 2]
     rr = float(r @ r)
     assert s[S_THETA] == pytest.approx(c.lam * rr * out[O_SIG2] / (2 * c.a**2 * c.psi), rel=1e-9)
     assert s[S_D] == pytest.approx(c.gamma * math.sqrt(rr) / c.upsilon, rel=1e-9)
 
 
-def test_one_period_integrates_the_laws_exactly(config: TeleopConfig) -> None:
+def test_one_period_integrates_the_laws_exactly(unbounded: TeleopConfig) -> None:
     """With the inputs held over the period the update equals the ODE's solution (any h)."""
-    c = config.controller
+    c = unbounded.controller
     for _ in range(50):
         s, t = _random_state(), RNG.uniform(0, 3)
-        grow_theta, grow_d = _growth(config, s, t)
+        grow_theta, grow_d = _growth(unbounded, s, t)
         for h in (2.5e-4, 0.3):
-            _, after = _period(config, s, t, h)
+            _, after = _period(unbounded, s, t, h)
 
             def law(_t: float, y: np.ndarray, ut: float = grow_theta,
                     ud: float = grow_d) -> list[float]:
@@ -241,3 +252,92 @@ def test_zero_error_gives_zero_torque(config: TeleopConfig) -> None:
     ctrl.state[6:10] = [0.3, 0.2, 0.0, 0.0]
     tau = ctrl.update(np.array([0.3, 0.2]), np.zeros(2), t=1.0, h=1e-3)
     np.testing.assert_allclose(tau, 0.0)
+
+
+def test_projection_clips_at_the_bound_and_only_there(config: TeleopConfig,
+                                                      unbounded: TeleopConfig) -> None:
+    """Below its bound an update is the unprojected law's; above it, the bound (eq:adapt-d).
+
+    One period from just below d_hat_max: a tiny error stays below and is untouched, a large one
+    would cross and lands exactly on the bound. The same holds for theta_hat.
+    """
+    c = config.controller
+    s = _with_estimates(np.zeros(S_SIZE), 0.999 * c.theta_hat_max, 0.999 * c.d_hat_max)
+    for err, crosses in ((1e-6, False), (1.0, True)):
+        s[S_QR], s[S_QR + 1] = err, err
+        _, bounded = _period(config, s, 50.0, 0.01)
+        _, free = _period(unbounded, s, 50.0, 0.01)
+        assert bool(free[S_D] > c.d_hat_max) is crosses
+        assert bounded[S_D] == pytest.approx(min(free[S_D], c.d_hat_max), rel=1e-12)
+        assert bounded[S_THETA] == pytest.approx(min(free[S_THETA], c.theta_hat_max), rel=1e-12)
+        assert bounded[S_THETA] <= c.theta_hat_max
+
+
+def test_an_absurd_finite_sample_cannot_wind_the_estimates_up(config: TeleopConfig) -> None:
+    """A remote position of 1e6 rad held for 1 s: the estimates stay within their bounds."""
+    c = config.controller
+    ctrl = AdaptiveController(c, config.rbf)
+    ctrl.receive(0.0, np.array([1e6, -1e6]), np.array([1e3, 0.0]))
+    for k in range(1000):
+        tau = ctrl.update(np.zeros(2), np.zeros(2), t=k * 1e-3, h=1e-3)
+        assert np.all(np.abs(tau) <= c.torque_limit)
+        assert 0.0 <= ctrl.theta_hat <= c.theta_hat_max
+        assert 0.0 <= ctrl.d_hat <= c.d_hat_max
+    assert ctrl.d_hat == c.d_hat_max  # the bound is what held it
+
+
+@pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize('slot', [S_Q, S_QR + 1, S_QDR, S_QDDR])
+def test_a_non_finite_input_gives_zero_torque_and_a_fault(config: TeleopConfig, bad: float,
+                                                          slot: int) -> None:
+    """NaN or inf anywhere in the inputs: zero torque, the fault flag, estimates unchanged."""
+    s = _with_estimates(_random_state(), 1.0, 2.0)
+    s[slot] = bad
+    out, after = _period(config, s, 1.0, 2.5e-4)
+    assert out[O_FAULT] == 1.0
+    np.testing.assert_array_equal(out[O_TAU:O_TAU + 2], 0.0)
+    assert np.all(np.isfinite(out))
+    assert (after[S_THETA], after[S_D]) == (1.0, 2.0)
+
+
+def test_a_finite_period_has_no_fault_and_clears_the_flag(config: TeleopConfig) -> None:
+    ctrl = AdaptiveController(config.controller, config.rbf)
+    ctrl.receive(0.0, np.array([math.nan, 0.0]), np.zeros(2))
+    ctrl.update(np.zeros(2), np.zeros(2), t=0.0, h=1e-3)
+    assert ctrl.fault
+    ctrl.receive(1e-3, np.array([0.1, 0.0]), np.zeros(2))
+    ctrl.update(np.zeros(2), np.zeros(2), t=1e-3, h=1e-3)
+    assert not ctrl.fault
+    assert ctrl.out[O_TAU] > 0.0
+
+
+def test_a_non_finite_velocity_does_not_poison_the_acceleration_estimate(
+        config: TeleopConfig) -> None:
+    """One NaN velocity sample: the filtered acceleration stays finite and tracks again."""
+    cp = controller_vector(config.controller, config.rbf)
+    s = np.zeros(S_SIZE)
+    for i in range(200):
+        t = i * 1e-3
+        qd = math.nan if i == 100 else 3.0 * t
+        receive_remote(cp, s, t, 0.0, 0.0, qd, -3.0 * t)
+        assert np.all(np.isfinite(s[S_QDDR:S_QDDR + 2]))
+    np.testing.assert_allclose(s[S_QDDR:S_QDDR + 2], [3.0, -3.0], rtol=1e-3)
+
+
+def test_random_samples_give_finite_bounded_torque_and_estimates(config: TeleopConfig) -> None:
+    """Seeded random local and remote samples, finite (up to 1e300) and not: always safe."""
+    c = config.controller
+    rng = np.random.default_rng(20240611)
+    ctrl = AdaptiveController(c, config.rbf)
+    specials = np.array([math.nan, math.inf, -math.inf, 1e300, -1e300, 1e6, 0.0])
+    for k in range(5000):
+        vals = rng.normal(0.0, 10.0 ** rng.integers(-2, 7), 8)
+        mask = rng.random(8) < 0.05
+        vals[mask] = rng.choice(specials, int(mask.sum()))
+        ctrl.receive(k * 1e-3, vals[0:2], vals[2:4])
+        tau = ctrl.update(vals[4:6], vals[6:8], t=k * 1e-3, h=1e-3)
+        assert np.all(np.isfinite(tau))
+        assert np.all(np.abs(tau) <= c.torque_limit)
+        assert 0.0 <= ctrl.theta_hat <= c.theta_hat_max
+        assert 0.0 <= ctrl.d_hat <= c.d_hat_max
+        assert np.all(np.isfinite(ctrl.out))

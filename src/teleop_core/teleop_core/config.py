@@ -106,6 +106,8 @@ class ControllerParams:
     theta_hat0: float
     d_hat0: float
     accel_filter_tau: float
+    theta_hat_max: float
+    d_hat_max: float
 
 
 @dataclass(frozen=True)
@@ -394,12 +396,18 @@ def _check_timing(dt: float, rate: float) -> None:
 
 def _controller(f: Mapping[str, float], gains: str) -> ControllerParams:
     assert gains in GAIN_PRESETS
+    for est in ('theta_hat', 'd_hat'):
+        if f[f'controller.{est}0'] > f[f'controller.{est}_max']:
+            raise ConfigError(
+                f"parameter 'controller.{est}0' = {f[f'controller.{est}0']:g} must not exceed "
+                f"'controller.{est}_max' = {f[f'controller.{est}_max']:g}")
     return ControllerParams(
         k=f[f'gain_presets.{gains}.k'], a=f[f'gain_presets.{gains}.a'],
         sliding_lambda=f['controller.sliding_lambda'], lam=f['controller.lambda'],
         gamma=f['controller.gamma'], psi=f['controller.psi'], upsilon=f['controller.upsilon'],
         torque_limit=f['controller.torque_limit'], theta_hat0=f['controller.theta_hat0'],
-        d_hat0=f['controller.d_hat0'], accel_filter_tau=f['controller.accel_filter_tau'])
+        d_hat0=f['controller.d_hat0'], accel_filter_tau=f['controller.accel_filter_tau'],
+        theta_hat_max=f['controller.theta_hat_max'], d_hat_max=f['controller.d_hat_max'])
 
 
 def _rbf(p: Mapping[str, ParamValue], f: Mapping[str, float]) -> RbfParams:

@@ -16,6 +16,13 @@ estimates are advanced by the exact solution of their laws with the inputs held 
 (:math:`\hat\theta^+ = e^{-\psi h}\hat\theta + u(1-e^{-\psi h})/\psi`), which keeps them
 non-negative for any h.
 
+Fail-safe (docs/safety.md): the estimates are projected onto [0, theta_hat_max] and [0, d_hat_max]
+after each update (the projection modification of the adaptive law, Ioannou and Sun, *Robust
+Adaptive Control*, 1996; with the exact-leak update it is a clip), so that no input, however absurd,
+winds them up beyond a known bound. A period in which any intermediate result is not finite is a
+fault: the command is zero torque, every other output is 0, ``O_FAULT`` is 1 and the estimates keep
+their previous values. The torque is therefore always finite and within +-torque_limit.
+
 The remote acceleration is not in a JointState; :func:`receive_remote` estimates it at the
 receiver from consecutive delayed velocity samples, low-pass filtered (docs/paper.md).
 """
@@ -42,19 +49,21 @@ S_Q, S_QD, S_THETA, S_D = 0, 2, 4, 5
 S_QR, S_QDR, S_QDDR, S_STAMP, S_COUNT = 6, 8, 10, 12, 13
 S_SIZE = 14
 # Controller outputs of the last step.
-O_TAU, O_R, O_E, O_SIG2, O_SAT, O_TAU_RAW = 0, 2, 4, 6, 7, 8
-O_SIZE = 10
+# O_FAULT is 1 when the period was not finite (then the torque is 0), else 0.
+O_TAU, O_R, O_E, O_SIG2, O_SAT, O_TAU_RAW, O_FAULT = 0, 2, 4, 6, 7, 8, 10
+O_SIZE = 11
 # Controller parameter vector.
-C_K, C_A, C_LAMBDA, C_LAM, C_GAMMA, C_PSI, C_UPS, C_TMAX, C_ATAU, C_INVW2 = range(10)
-C_SIZE = 10
+(C_K, C_A, C_LAMBDA, C_LAM, C_GAMMA, C_PSI, C_UPS, C_TMAX, C_ATAU, C_INVW2,
+ C_THMAX, C_DMAX) = range(12)
+C_SIZE = 12
 
 
 def controller_vector(c: ControllerParams, rbf: RbfParams) -> np.ndarray:
     """Pack controller gains and the RBF width into the kernel's parameter vector."""
     v = np.empty(C_SIZE)
-    v[[C_K, C_A, C_LAMBDA, C_LAM, C_GAMMA, C_PSI, C_UPS, C_TMAX, C_ATAU]] = (
+    v[[C_K, C_A, C_LAMBDA, C_LAM, C_GAMMA, C_PSI, C_UPS, C_TMAX, C_ATAU, C_THMAX, C_DMAX]] = (
         c.k, c.a, c.sliding_lambda, c.lam, c.gamma, c.psi, c.upsilon, c.torque_limit,
-        c.accel_filter_tau)
+        c.accel_filter_tau, c.theta_hat_max, c.d_hat_max)
     v[C_INVW2] = 1.0 / (rbf.width * rbf.width)
     return v
 
@@ -71,7 +80,9 @@ def side_control(cp: np.ndarray, centers: np.ndarray, s: np.ndarray, t: float, h
                  out: np.ndarray) -> None:
     """One controller period at time ``t``: torque into ``out``, estimates advanced in ``s``.
 
-    Implements eq:err-m/eq:err-s, eq:slide, eq:control (saturated), eq:adapt-theta, eq:adapt-d.
+    Implements eq:err-m/eq:err-s, eq:slide, eq:control (saturated), eq:adapt-theta, eq:adapt-d
+    with the estimates projected onto their bounds. A non-finite period is a fault (module
+    docstring): zero torque, ``out[O_FAULT] = 1``, estimates unchanged.
     """
     lam = cp[C_LAMBDA]
     e0 = s[S_QR] - s[S_Q]
@@ -92,8 +103,16 @@ def side_control(cp: np.ndarray, centers: np.ndarray, s: np.ndarray, t: float, h
     ea = math.exp(-a * t)
     theta, d = s[S_THETA], s[S_D]
     gain = cp[C_K] + theta * sig2 / (2.0 * a * a) + d / (rn + ea)
-    tmax = cp[C_TMAX]
     t0, t1 = gain * r0, gain * r1
+    theta_new = _exact_leak(theta, cp[C_LAM] / (2.0 * a * a) * rr * sig2, cp[C_PSI], h)
+    d_new = _exact_leak(d, cp[C_GAMMA] * rr / (rn + ea), cp[C_UPS], h)
+    if not (math.isfinite(t0) and math.isfinite(t1) and math.isfinite(theta_new)
+            and math.isfinite(d_new)):
+        # NaN fails every comparison, so it would pass the saturation: refuse it here.
+        out[:] = 0.0
+        out[O_FAULT] = 1.0
+        return
+    tmax = cp[C_TMAX]
     out[O_TAU_RAW], out[O_TAU_RAW + 1] = t0, t1
     sat = 0.0
     if t0 > tmax or t0 < -tmax:
@@ -107,8 +126,10 @@ def side_control(cp: np.ndarray, centers: np.ndarray, s: np.ndarray, t: float, h
     out[O_E], out[O_E + 1] = e0, e1
     out[O_SIG2] = sig2
     out[O_SAT] = sat
-    s[S_THETA] = _exact_leak(theta, cp[C_LAM] / (2.0 * a * a) * rr * sig2, cp[C_PSI], h)
-    s[S_D] = _exact_leak(d, cp[C_GAMMA] * rr / (rn + ea), cp[C_UPS], h)
+    out[O_FAULT] = 0.0
+    # Projection onto [0, max] (Ioannou and Sun 1996): after the exact-leak update, a clip.
+    s[S_THETA] = min(max(theta_new, 0.0), cp[C_THMAX])
+    s[S_D] = min(max(d_new, 0.0), cp[C_DMAX])
 
 
 @njit
@@ -117,13 +138,15 @@ def receive_remote(cp: np.ndarray, s: np.ndarray, stamp: float, q0: float, q1: f
     """Hold a newly arrived (already delayed) remote sample; update the acceleration estimate.
 
     The estimate is the difference of consecutive delayed velocities over their stamp interval,
-    through a first-order filter of time constant ``accel_filter_tau`` (0: unfiltered).
+    through a first-order filter of time constant ``accel_filter_tau`` (0: unfiltered). A
+    difference that is not finite leaves the estimate as it was.
     """
     if s[S_COUNT] > 0.0:
         dts = stamp - s[S_STAMP]
-        if dts > 0.0:
-            raw0 = (qd0 - s[S_QDR]) / dts
-            raw1 = (qd1 - s[S_QDR + 1]) / dts
+        raw0 = (qd0 - s[S_QDR]) / dts if dts > 0.0 else 0.0
+        raw1 = (qd1 - s[S_QDR + 1]) / dts if dts > 0.0 else 0.0
+        # A non-finite difference would stay in the filter state for ever: skip it instead.
+        if dts > 0.0 and math.isfinite(raw0) and math.isfinite(raw1):
             tau_f = cp[C_ATAU]
             alpha = 1.0 if tau_f <= 0.0 else -math.expm1(-dts / tau_f)
             s[S_QDDR] += alpha * (raw0 - s[S_QDDR])
@@ -161,8 +184,16 @@ class AdaptiveController:
         """Current uncertainty-bound estimate."""
         return float(self.state[S_D])
 
+    @property
+    def fault(self) -> bool:
+        """The last period was not finite (its torque was replaced by zero)."""
+        return bool(self.out[O_FAULT] != 0.0)
+
     def update(self, q: np.ndarray, qd: np.ndarray, t: float, h: float) -> np.ndarray:
-        """Run one controller period for local state (q, qd); return the saturated torque."""
+        """Run one controller period for local state (q, qd); return the saturated torque.
+
+        The torque is finite and within +-torque_limit; zero on a fault (:attr:`fault`).
+        """
         self.state[S_Q:S_Q + 2] = q
         self.state[S_QD:S_QD + 2] = qd
         side_control(self.vector, self.centers, self.state, float(t), float(h), self.out)

@@ -180,6 +180,12 @@ def _shared() -> list[ParamSpec]:
                   low=0.0, high=1e9),
         ParamSpec('controller.d_hat0', d, 'initial uncertainty-bound estimate d_hat(0)', 'N m',
                   low=0.0, high=1e9),
+        ParamSpec('controller.theta_hat_max', d, 'upper bound of the weight-norm estimate: '
+                  'theta_hat is projected onto [0, value] after each update (eq:adapt-theta, '
+                  'docs/safety.md)', '', low=0.0, low_open=True, high=1e9),
+        ParamSpec('controller.d_hat_max', d, 'upper bound of the uncertainty-bound estimate: '
+                  'd_hat is projected onto [0, value] after each update (eq:adapt-d, '
+                  'docs/safety.md)', 'N m', low=0.0, low_open=True, high=1e9),
         ParamSpec('controller.accel_filter_tau', d, 'time constant of the first-order filter on '
                   'the remote acceleration, estimated from the delayed velocity stream; 0 = raw '
                   'difference', 's', low=0.0, high=10.0),
