@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pytest
 
 from teleop_core.config import Side, TeleopConfig
+from teleop_core.controller import S_QD
 from teleop_core.delay import DelayLine
+from teleop_core.errors import ArmDivergedError, TeleopError
 from teleop_core.sim import simulate
-from teleop_core.stepper import SideStepper
+from teleop_core.stepper import ArmStepper, SideStepper
 
 
 def test_advance_equals_repeated_steps(config: TeleopConfig) -> None:
@@ -56,3 +61,38 @@ def test_closed_loop_is_two_steppers_and_two_delay_lines(config: TeleopConfig) -
         got = np.array(rows[s])
         np.testing.assert_allclose(got[:, 0:2], log.q, rtol=0, atol=1e-12)
         np.testing.assert_allclose(got[:, 2:4], log.tau, rtol=0, atol=1e-9)
+
+
+def test_a_side_whose_arm_state_stops_being_finite_raises(config: TeleopConfig) -> None:
+    """A velocity of 1e300 rad/s overflows within a step: a specific error naming the side."""
+    st = SideStepper(config, Side.SLAVE)
+    st.advance(10)
+    st.state[S_QD] = 1e300
+    with pytest.raises(ArmDivergedError, match=r'slave arm diverged at t = 0\.00') as info:
+        st.advance(100)
+    assert isinstance(info.value, TeleopError)
+    assert st.k < 10 + 100  # stopped at the step that diverged
+
+
+def test_a_finite_arm_state_advances_without_error(config: TeleopConfig) -> None:
+    st = SideStepper(config, Side.SLAVE)
+    st.state[S_QD] = 100.0  # fast but finite: integrated, not refused
+    st.advance(100)
+    assert np.all(np.isfinite(st.state[0:4]))
+
+
+@pytest.mark.parametrize('bad', [math.inf, 1e300])
+def test_the_arm_alone_raises_when_its_state_stops_being_finite(config: TeleopConfig,
+                                                                bad: float) -> None:
+    arm = ArmStepper(config, Side.MASTER)
+    arm.x[2] = bad
+    with pytest.raises(ArmDivergedError, match='master arm diverged'):
+        arm.advance(10)
+
+
+def test_the_offline_loop_refuses_a_diverging_arm(config: TeleopConfig) -> None:
+    """Point masses of 1 g without the operator mass: RK4 at dt is unstable, the run stops."""
+    cfg = config.with_overrides(**{'master.arm.link_masses': [1e-3, 1e-3],
+                                   'master.impedance.mass': 0.0, 'scenario.duration': 1.0})
+    with pytest.raises(ArmDivergedError, match='master arm diverged'):
+        simulate(cfg)

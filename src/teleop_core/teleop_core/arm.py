@@ -22,10 +22,10 @@ import numpy as np
 
 from teleop_core._jit import njit
 from teleop_core.config import SideConfig
-from teleop_core.errors import SampleError
+from teleop_core.errors import ArmDivergedError, SampleError
 from teleop_core.validate import vec2
 
-__all__ = ['FoldedArm', 'TwoLinkArm', 'rk4_advance', 'rk4_step']
+__all__ = ['FoldedArm', 'TwoLinkArm', 'diverged', 'rk4_advance', 'rk4_step', 'state_finite']
 
 # Layout of the side parameter vector.
 P_M1, P_M2, P_L1, P_L2, P_G = 0, 1, 2, 3, 4
@@ -214,11 +214,32 @@ def rk4_step(p: np.ndarray, x: np.ndarray, tau: np.ndarray, t: float, h: float,
 
 
 @njit
+def state_finite(x: np.ndarray) -> bool:
+    """All four entries of the arm state ``[q1, q2, qd1, qd2]`` are finite."""
+    return (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2])
+            and math.isfinite(x[3]))
+
+
+@njit
 def rk4_advance(p: np.ndarray, x: np.ndarray, tau: np.ndarray, k0: int, n: int, h: float,
-                op_times: np.ndarray, op_forces: np.ndarray) -> None:
-    """``n`` RK4 steps of ``x`` in place from step index ``k0`` (t = k h), torque held."""
+                op_times: np.ndarray, op_forces: np.ndarray) -> int:
+    """``n`` RK4 steps of ``x`` in place from step index ``k0`` (t = k h), torque held.
+
+    Returns -1, or the index of the step after which ``x`` stopped being finite (and stops there).
+    """
     for k in range(k0, k0 + n):
         rk4_step(p, x, tau, k * h, h, op_times, op_forces)
+        if not state_finite(x):
+            return k
+    return -1
+
+
+def diverged(side: str, t: float, x: np.ndarray) -> ArmDivergedError:
+    """The error for ``side``'s arm whose state ``x`` is no longer finite at time ``t`` (s)."""
+    return ArmDivergedError(
+        f'the simulated {side} arm diverged at t = {t:.4f} s: its state is no longer finite '
+        f'(q = [{x[0]:.3g}, {x[1]:.3g}] rad, qd = [{x[2]:.3g}, {x[3]:.3g}] rad/s): an absurd '
+        'force or torque, or a step too long for its dynamics; the run stops')
 
 
 class TwoLinkArm:
@@ -330,12 +351,16 @@ class FoldedArm(TwoLinkArm):
         """``n`` RK4 steps of ``x`` in place from step ``k0`` (t = k h), torque held.
 
         One compiled call, for catch-up and prediction loops.
+
+        :raises ArmDivergedError: the state stopped being finite (``x`` holds it at that step).
         """
         _check_state(x)
         if n < 0:
             raise ValueError(f'n must be >= 0, got {n}')
-        rk4_advance(self.params, x, vec2(tau, 'tau'), int(k0), int(n), float(h), self.op_times,
-                    self.op_forces)
+        bad = rk4_advance(self.params, x, vec2(tau, 'tau'), int(k0), int(n), float(h),
+                          self.op_times, self.op_forces)
+        if bad >= 0:
+            raise diverged(self.side.side.value, (bad + 1) * h, x)
 
 
 def _check_state(x: np.ndarray) -> None:

@@ -7,7 +7,7 @@ item and says what to do about it.
 
 from __future__ import annotations
 
-__all__ = ['ConfigError', 'SampleError', 'TeleopError']
+__all__ = ['ArmDivergedError', 'ConfigError', 'SampleError', 'TeleopError']
 
 
 class TeleopError(Exception):
@@ -20,3 +20,10 @@ class ConfigError(TeleopError, ValueError):
 
 class SampleError(TeleopError, ValueError):
     """A state sample (position, velocity, time stamp) has the wrong shape or is not finite."""
+
+
+class ArmDivergedError(TeleopError):
+    """A simulated arm's state stopped being finite (an absurd force or torque drove it away).
+
+    The run cannot continue: a node ends with a non-zero exit, ``teleop-sim`` refuses the run.
+    """

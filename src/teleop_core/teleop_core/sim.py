@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from teleop_core._jit import njit
-from teleop_core.arm import _step_force, rk4_step
+from teleop_core.arm import _step_force, diverged, rk4_step, state_finite
 from teleop_core.config import Side, TeleopConfig
 from teleop_core.controller import (
     O_E,
@@ -80,8 +80,12 @@ def closed_loop(pm: np.ndarray, ps: np.ndarray, cpm: np.ndarray, cps: np.ndarray
                 fwd_stamps: np.ndarray, fwd_data: np.ndarray, fwd_meta: np.ndarray,
                 bwd_stamps: np.ndarray, bwd_data: np.ndarray, bwd_meta: np.ndarray,
                 tm_ns: int, ts_ns: int, h_ns: int, pub_every: int, k0: int, k1: int,
-                log_m: np.ndarray, log_s: np.ndarray) -> None:
-    """Steps [k0, k1) of the closed loop; see the module docstring for the order."""
+                log_m: np.ndarray, log_s: np.ndarray) -> tuple[int, int]:
+    """Steps [k0, k1) of the closed loop; see the module docstring for the order.
+
+    Returns (-1, -1), or (step, side: 0 master, 1 slave) of the first arm state that stopped
+    being finite; the loop stops after that step.
+    """
     h = h_ns * 1e-9
     for k in range(k0, k1):
         t_ns = k * h_ns
@@ -102,6 +106,11 @@ def closed_loop(pm: np.ndarray, ps: np.ndarray, cpm: np.ndarray, cps: np.ndarray
             _log_row(log_s, row, t, ss, os_, 0.0)
         rk4_step(pm, sm[0:4], om[O_TAU:O_TAU + 2], t, h, op_times, op_forces)
         rk4_step(ps, ss[0:4], os_[O_TAU:O_TAU + 2], t, h, no_times, no_forces)
+        if not state_finite(sm[0:4]):
+            return k, 0
+        if not state_finite(ss[0:4]):
+            return k, 1
+    return -1, -1
 
 
 @dataclass(frozen=True)
@@ -165,6 +174,7 @@ def simulate(config: TeleopConfig, *,
 
     :param progress: called with the simulated time after each chunk (for a progress bar).
     :param chunk_seconds: simulated time per compiled call between progress reports.
+    :raises ArmDivergedError: an arm's state stopped being finite.
     """
     master = SideStepper(config, Side.MASTER)
     slave = SideStepper(config, Side.SLAVE)
@@ -182,11 +192,14 @@ def simulate(config: TeleopConfig, *,
     no_op = np.zeros(0)
     for k0 in range(0, n_steps, chunk):
         k1 = min(n_steps, k0 + chunk)
-        closed_loop(master.arm.params, slave.arm.params, master.controller.vector,
-                    slave.controller.vector, master.controller.centers,
-                    master.arm.op_times, master.arm.op_forces, no_op, no_op,
-                    master.state, slave.state, master.out, slave.out, *fwd, *bwd,
-                    tm_ns, ts_ns, h_ns, pub_every, k0, k1, log_m, log_s)
+        bad, side = closed_loop(
+            master.arm.params, slave.arm.params, master.controller.vector,
+            slave.controller.vector, master.controller.centers, master.arm.op_times,
+            master.arm.op_forces, no_op, no_op, master.state, slave.state, master.out, slave.out,
+            *fwd, *bwd, tm_ns, ts_ns, h_ns, pub_every, k0, k1, log_m, log_s)
+        if bad >= 0:
+            stepper = slave if side else master
+            raise diverged(stepper.side.value, (bad + 1) * config.dt, stepper.state[0:4])
         if progress is not None:
             progress(k1 * config.dt)
     ml, sl = SideLog(log_m), SideLog(log_s)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from teleop_core._jit import njit
-from teleop_core.arm import FoldedArm, rk4_step
+from teleop_core.arm import FoldedArm, diverged, rk4_step, state_finite
 from teleop_core.config import Side, TeleopConfig
 from teleop_core.controller import (
     O_TAU,
@@ -45,10 +45,17 @@ def side_step(p: np.ndarray, cp: np.ndarray, centers: np.ndarray, op_times: np.n
 @njit
 def side_advance(p: np.ndarray, cp: np.ndarray, centers: np.ndarray, op_times: np.ndarray,
                  op_forces: np.ndarray, s: np.ndarray, k0: int, n: int, h_ns: int,
-                 out: np.ndarray) -> None:
-    """``n`` consecutive steps from step index ``k0`` (remote sample held throughout)."""
+                 out: np.ndarray) -> int:
+    """``n`` consecutive steps from step index ``k0`` (remote sample held throughout).
+
+    Returns -1, or the index of the step after which the arm state stopped being finite (the
+    steps stop there).
+    """
     for k in range(k0, k0 + n):
         side_step(p, cp, centers, op_times, op_forces, s, k, h_ns, out)
+        if not state_finite(s[0:4]):
+            return k
+    return -1
 
 
 class SideStepper:
@@ -152,12 +159,19 @@ class SideStepper:
         return tau
 
     def advance(self, n: int) -> None:
-        """Advance ``n`` steps with the current remote sample held."""
+        """Advance ``n`` steps with the current remote sample held.
+
+        :raises ArmDivergedError: the arm state stopped being finite; the stepper is left at
+            that step and must not be advanced again.
+        """
         if n < 0:
             raise ValueError(f'n must be >= 0, got {n}')
         a = self.arm
-        side_advance(a.params, self.controller.vector, self.controller.centers, a.op_times,
-                     a.op_forces, self.state, self.k, n, self.h_ns, self.out)
+        bad = side_advance(a.params, self.controller.vector, self.controller.centers, a.op_times,
+                           a.op_forces, self.state, self.k, n, self.h_ns, self.out)
+        if bad >= 0:
+            self.k = bad + 1
+            raise diverged(self.side.value, self.t, self.state[0:4])
         self.k += n
 
 
@@ -201,7 +215,10 @@ class ArmStepper:
         self.arm.set_external_force(fx, fy)
 
     def advance(self, n: int) -> None:
-        """Integrate ``n`` RK4 steps with the held torque."""
+        """Integrate ``n`` RK4 steps with the held torque.
+
+        :raises ArmDivergedError: the arm state stopped being finite.
+        """
         self.arm.advance(self.x, self.tau, self.k, n, self.h_ns * 1e-9)
         self.k += n
 

@@ -73,3 +73,13 @@ def test_study_gains_prints_table_next_to_paper(tmp_path: Path,
     assert '0.015' in out
     assert 'Comment:' in out
     assert (tmp_path / 'gain_study.png').stat().st_size > 10_000
+
+
+def test_a_diverging_arm_is_one_line_and_exit_3(capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(['--config', CFG, '--duration', '1', '--no-progress',
+                 '--set', 'master.arm.link_masses=[0.001, 0.001]',
+                 '--set', 'master.impedance.mass=0.0'])
+    err = capsys.readouterr().err
+    assert code == 3
+    assert err.count('\n') == 1
+    assert err.startswith('teleop-sim: error: the simulated master arm diverged')

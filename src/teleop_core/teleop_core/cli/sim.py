@@ -6,7 +6,8 @@ Usage::
                [--set NAME=VALUE ...]
     teleop-sim study gains [--config ...] [--duration S] [--out DIR] [--json]
 
-Exit codes: 0 success, 2 bad input (configuration, arguments).
+Exit codes: 0 success, 2 bad input (configuration, arguments), 3 the run failed (an arm
+diverged).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from typing import Any
 
 from teleop_core.bag import BagError, new_bag_path
 from teleop_core.config import TeleopConfig, load_config, parse_override
-from teleop_core.errors import ConfigError
+from teleop_core.errors import ArmDivergedError, ConfigError
 from teleop_core.schema import GAIN_PRESETS
 
 __all__ = ['PAPER_GAIN_TABLE', 'main']
@@ -33,6 +34,7 @@ PAPER_GAIN_TABLE: dict[str, dict[str, float]] = {
              'peak_tau_m1': 200.0},
 }
 EXIT_BAD_INPUT = 2
+EXIT_RUN_FAILED = 3
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -232,6 +234,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, BagError) as exc:
         print(f'teleop-sim: error: {exc}', file=sys.stderr)
         return EXIT_BAD_INPUT
+    except ArmDivergedError as exc:
+        print(f'teleop-sim: error: {exc}', file=sys.stderr)
+        return EXIT_RUN_FAILED
 
 
 if __name__ == '__main__':
