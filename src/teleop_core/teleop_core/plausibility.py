@@ -1,0 +1,180 @@
+"""Plausibility of one incoming sample against the configuration (``safety.*``), pure.
+
+A sample is refused when it cannot describe the real arm or operator behind its topic: a joint
+state of the wrong shape, with a NaN or an infinity, outside the position window or faster than the
+velocity limit; an operator force larger than the force limit; or a stamp that does not fit the
+receiver's clock (ahead by more than ``future_tolerance``, older than the stream's age limit, or not
+later than the stream's last accepted stamp). Refusing it is the receiver's business (drop it, log
+the reason, count it); this module only decides. See docs/safety.md.
+
+Checks run in the order shape, non_finite, future, stale, not_monotonic, position, velocity
+(force); the first failing one is the reason. Only accepted samples advance a stream's last stamp,
+so a refused sample (one stamped 10 s ahead, say) cannot block the samples after it. Every bound is
+inclusive: a value on the bound is accepted.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from enum import StrEnum
+
+import numpy as np
+
+from teleop_core.config import SafetyParams, Side, TeleopConfig
+
+__all__ = [
+    'Reason',
+    'SampleGate',
+    'check_force',
+    'check_stamp',
+    'check_state',
+    'local_state_gate',
+    'operator_force_gate',
+    'remote_state_gate',
+]
+
+
+class Reason(StrEnum):
+    """Why a sample was refused."""
+
+    SHAPE = 'shape'
+    NON_FINITE = 'non_finite'
+    POSITION = 'position'
+    VELOCITY = 'velocity'
+    FORCE = 'force'
+    FUTURE = 'future'
+    STALE = 'stale'
+    NOT_MONOTONIC = 'not_monotonic'
+
+
+def _vector(value: object, sizes: tuple[int, ...]) -> np.ndarray | Reason:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return Reason.SHAPE
+    if arr.ndim != 1 or arr.shape[0] not in sizes:
+        return Reason.SHAPE
+    if not np.all(np.isfinite(arr)):
+        return Reason.NON_FINITE
+    return arr
+
+
+def check_state(safety: SafetyParams, q: object, qd: object) -> Reason | None:
+    """The reason to refuse a joint state (q, qd), or None.
+
+    Two joints each, finite, q in [position_min, position_max] per joint, |qd| <= velocity_limit.
+    """
+    qa, qda = _vector(q, (2,)), _vector(qd, (2,))
+    bad = {v for v in (qa, qda) if isinstance(v, Reason)}
+    if bad:
+        return Reason.SHAPE if Reason.SHAPE in bad else Reason.NON_FINITE
+    assert isinstance(qa, np.ndarray)
+    assert isinstance(qda, np.ndarray)
+    if np.any(qa < np.asarray(safety.position_min)) or np.any(qa > np.asarray(safety.position_max)):
+        return Reason.POSITION
+    if np.any(np.abs(qda) > safety.velocity_limit):
+        return Reason.VELOCITY
+    return None
+
+
+def check_force(safety: SafetyParams, force: object) -> Reason | None:
+    """The reason to refuse an operator force, or None.
+
+    Task space [fx, fy] or [fx, fy, fz] in N, finite, with |f| <= force_limit.
+    """
+    f = _vector(force, (2, 3))
+    if isinstance(f, Reason):
+        return f
+    if float(np.linalg.norm(f)) > safety.force_limit:
+        return Reason.FORCE
+    return None
+
+
+def check_stamp(stamp_ns: int, now_ns: int, *, future_tolerance: float,
+                max_age: float | None = None, last_ns: int | None = None) -> Reason | None:
+    """Check a stamp against the receiver's clock ``now_ns`` (both ns, the same clock).
+
+    :param future_tolerance: how far (s) the stamp may be ahead of ``now_ns``.
+    :param max_age: how old (s) the stamp may be; None: no age limit.
+    :param last_ns: the stream's last accepted stamp; the new one must be strictly later.
+    """
+    if not math.isfinite(stamp_ns):
+        return Reason.NON_FINITE
+    ahead = stamp_ns - now_ns
+    if ahead > round(future_tolerance * 1e9):
+        return Reason.FUTURE
+    if max_age is not None and -ahead > round(max_age * 1e9):
+        return Reason.STALE
+    if last_ns is not None and stamp_ns <= last_ns:
+        return Reason.NOT_MONOTONIC
+    return None
+
+
+class SampleGate:
+    """The plausibility check of one stream, with its last accepted stamp and counts per reason.
+
+    :param safety: the bounds (``TeleopConfig.safety``).
+    :param max_age: age limit of a sample (s) or None; see the factories below.
+    """
+
+    def __init__(self, safety: SafetyParams, *, max_age: float | None = None):
+        if max_age is not None and not (math.isfinite(max_age) and max_age >= 0.0):
+            raise ValueError(f'max_age must be a finite number >= 0 or None, got {max_age!r}')
+        self.safety = safety
+        self.max_age = max_age
+        self.last_ns: int | None = None
+        self.accepted = 0
+        self.refused: Counter[Reason] = Counter()
+
+    def _stamp(self, stamp_ns: int, now_ns: int) -> Reason | None:
+        return check_stamp(stamp_ns, now_ns, future_tolerance=self.safety.future_tolerance,
+                           max_age=self.max_age, last_ns=self.last_ns)
+
+    def _count(self, stamp_ns: int, reason: Reason | None) -> Reason | None:
+        if reason is None:
+            self.accepted += 1
+            self.last_ns = int(stamp_ns)
+        else:
+            self.refused[reason] += 1
+        return reason
+
+    def check_state(self, stamp_ns: int, now_ns: int, q: object, qd: object) -> Reason | None:
+        """Check and count one joint-state sample; None: accepted (the stream's stamp advances)."""
+        reason = check_state(self.safety, q, qd)
+        if reason in (None, Reason.POSITION, Reason.VELOCITY):
+            # A malformed sample is named as such before its stamp is looked at.
+            reason = self._stamp(stamp_ns, now_ns) or reason
+        return self._count(stamp_ns, reason)
+
+    def check_force(self, stamp_ns: int, now_ns: int, force: object) -> Reason | None:
+        """Check and count one operator-force sample; None: accepted."""
+        reason = check_force(self.safety, force)
+        if reason in (None, Reason.FORCE):
+            reason = self._stamp(stamp_ns, now_ns) or reason
+        return self._count(stamp_ns, reason)
+
+    @property
+    def total_refused(self) -> int:
+        """Samples refused so far, all reasons."""
+        return sum(self.refused.values())
+
+
+def remote_state_gate(config: TeleopConfig, side: Side | str) -> SampleGate:
+    """The gate of the remote samples that ``side`` receives.
+
+    A sample is stale when older than the configured delay to ``side`` plus
+    ``safety.remote_timeout``.
+    """
+    return SampleGate(config.safety,
+                      max_age=config.delay_to(side) + config.safety.remote_timeout)
+
+
+def local_state_gate(config: TeleopConfig) -> SampleGate:
+    """The gate of a driver's joint-state measurements: stale after ``safety.state_timeout``."""
+    return SampleGate(config.safety, max_age=config.safety.state_timeout)
+
+
+def operator_force_gate(config: TeleopConfig) -> SampleGate:
+    """The gate of ``master/operator_force``: bounds and stamp order, no age limit."""
+    return SampleGate(config.safety)
