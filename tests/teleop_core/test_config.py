@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,10 @@ from teleop_core.config import (
     build_config,
     load_config,
     load_parameters,
+    load_sections,
     parse_override,
+    parse_yaml,
+    ros_scalar,
 )
 from teleop_core.errors import ConfigError
 from teleop_core.schema import SCHEMA
@@ -129,3 +133,92 @@ def test_safety_position_window_must_be_ordered(config: TeleopConfig) -> None:
     with pytest.raises(ConfigError, match=r'joint 1 has \[0.5, 0.4\]'):
         config.with_overrides(**{'safety.position_min': [0.5, -0.5],
                                  'safety.position_max': [0.4, 0.5]})
+
+
+@pytest.mark.parametrize(('text', 'value'), [
+    # bool words, in their three spellings
+    ('true', True), ('True', True), ('TRUE', True), ('yes', True), ('on', True), ('Y', True),
+    ('y', True), ('false', False), ('No', False), ('OFF', False), ('n', False), ('N', False),
+    # strtol(value, 0): decimal, hex, octal, signs
+    ('0', 0), ('42', 42), ('-7', -7), ('+5', 5), ('0x1F', 31), ('-0x10', -16), ('010', 8),
+    ('9223372036854775807', 2**63 - 1),
+    # strtod: what strtol leaves or refuses
+    ('1e-1', 0.1), ('1e5', 1e5), ('.5', 0.5), ('1.', 1.0), ('-2.5E+3', -2500.0), ('08', 8.0),
+    ('9223372036854775808', 2.0**63), ('0x1p3', 8.0), ('inf', math.inf), ('-Infinity', -math.inf),
+    ('.inf', math.inf), ('+.Inf', math.inf), ('-.inf', -math.inf),
+    # else a string: YAML 1.1 words that ROS does not know, and out-of-range numbers
+    ('null', 'null'), ('~', '~'), ('abc', 'abc'), ('1_000', '1_000'), ('1e', '1e'), ('.', '.'),
+    ('1e400', '1e400'), ('1e-400', '1e-400'), ('0x', '0x'), ('yEs', 'yEs'),
+])
+def test_unquoted_scalars_read_as_ros_reads_them(text: str, value: object) -> None:
+    got = ros_scalar(text)
+    assert got == value
+    assert type(got) is type(value)
+
+
+@pytest.mark.parametrize('text', ['nan', 'NaN', '.nan', '.NAN', '-nan'])
+def test_nan_spellings_are_doubles(text: str) -> None:
+    got = ros_scalar(text)
+    assert isinstance(got, float)
+    assert math.isnan(got)
+
+
+def test_quoted_scalars_are_strings_and_keys_stay_strings() -> None:
+    doc = parse_yaml("a: '1e5'\nb: \"true\"\nc: 1e5\ny: 1\nd: [1e-1, '2', 0x10]\n", 'test')
+    assert doc == {'a': '1e5', 'b': 'true', 'c': 1e5, 'y': 1, 'd': [0.1, '2', 16]}
+
+
+def test_exponent_numbers_in_a_file_are_numbers(tmp_path: Path) -> None:
+    """1e-1 and 1e5 in the file are doubles (PyYAML alone reads them as strings)."""
+    text = DEFAULT_CONFIG.read_text()
+    text = text.replace('forward_delay: 0.1 ', 'forward_delay: 1e-1 ')
+    text = text.replace('stiffness: 1000.0', 'stiffness: 1e3')
+    path = tmp_path / 'exp.yaml'
+    path.write_text(text)
+    c = load_config(path)
+    assert c.forward_delay == 0.1
+    assert c.master.impedance.stiffness == 1000.0
+    assert parse_override('operator.forces=[0, 1e1, -5e0]')[1] == [0, 10.0, -5.0]
+
+
+def test_non_finite_numbers_are_read_then_refused_by_the_schema(config: TeleopConfig) -> None:
+    for text in ('.inf', 'nan', '-inf'):
+        name, value = parse_override(f'controller.torque_limit={text}')
+        with pytest.raises(ConfigError, match=r"'controller\.torque_limit' must be finite"):
+            config.with_overrides(**{name: value})
+
+
+def test_a_quoted_number_is_refused_as_a_string(config: TeleopConfig) -> None:
+    name, value = parse_override("channel.forward_delay='0.1'")
+    with pytest.raises(ConfigError, match=r"must be a number, got '0\.1'"):
+        config.with_overrides(**{name: value})
+
+
+@pytest.mark.parametrize('data', [b'\x89PNG\r\n\x1a\n\xff\xfe\x00', b'gains: \xe9t\xe9\n'])
+def test_a_binary_file_is_one_clear_error(tmp_path: Path, data: bytes) -> None:
+    path = tmp_path / 'binary.yaml'
+    path.write_bytes(data)
+    with pytest.raises(ConfigError, match=r'is not a text \(UTF-8\) file: byte 0x'):
+        load_config(path)
+
+
+def test_control_characters_are_not_valid_yaml(tmp_path: Path) -> None:
+    path = tmp_path / 'nul.yaml'
+    path.write_bytes(b'/**:\n  ros__parameters:\n    gains: \x00\n')
+    with pytest.raises(ConfigError, match='not valid YAML'):
+        load_config(path)
+
+
+def test_every_section_is_read_with_the_same_rules() -> None:
+    sections = load_sections(DEFAULT_CONFIG)
+    assert set(sections) >= {'/**', '/master', '/slave', '/channel', '/recorder', '/operator'}
+    assert sections['/master']['loop_rate'] == 250.0
+    assert sections['/master']['qos.depth'] == 1000
+    assert sections['/**'] == load_parameters(DEFAULT_CONFIG)
+
+
+def test_projection_bounds_hold_the_initial_estimates(config: TeleopConfig) -> None:
+    ok = config.with_overrides(**{'controller.d_hat0': config.controller.d_hat_max})
+    assert ok.controller.d_hat0 == ok.controller.d_hat_max
+    with pytest.raises(ConfigError, match=r"'controller.theta_hat0' = 11 must not exceed"):
+        config.with_overrides(**{'controller.theta_hat0': 11.0})

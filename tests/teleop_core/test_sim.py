@@ -53,3 +53,18 @@ def test_zero_delay_is_symmetric_and_faster(config: TeleopConfig) -> None:
     no_delay = simulate(config.with_overrides(**{
         'scenario.duration': 6.0, 'channel.forward_delay': 0.0, 'channel.backward_delay': 0.0}))
     assert no_delay.metrics.mean_abs_e1 < base.metrics.mean_abs_e1
+
+
+def test_a_run_longer_than_the_log_bound_is_refused_up_front(config: TeleopConfig) -> None:
+    """Both sides of the bound: the longest run that fits is accepted, one sample more is not."""
+    from teleop_core.errors import ConfigError
+    from teleop_core.sim import MAX_LOG_SAMPLES, check_size
+
+    longest = MAX_LOG_SAMPLES / config.publish_rate
+    check_size(config.with_overrides(**{'scenario.duration': longest}))
+    too_long = config.with_overrides(**{'scenario.duration': longest + 1.0 / config.publish_rate})
+    with pytest.raises(ConfigError, match=r"'scenario.duration' = .* more than the offline "
+                                          f'bound of {MAX_LOG_SAMPLES}'):
+        check_size(too_long)
+    with pytest.raises(ConfigError, match='offline bound'):
+        simulate(config.with_overrides(**{'scenario.duration': 1e6}))

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
@@ -36,7 +38,10 @@ __all__ = [
     'flatten',
     'load_config',
     'load_parameters',
+    'load_sections',
     'parse_override',
+    'parse_yaml',
+    'ros_scalar',
 ]
 
 SHARED_SECTION = '/**'
@@ -213,34 +218,145 @@ def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     return out
 
 
-def load_parameters(path: str | Path) -> dict[str, Any]:
-    """Read the ``/**`` section of a ROS 2 parameter file as flat, unvalidated values.
+# rcl_yaml_param_parser reads an unquoted scalar as a bool word, else strtol(value, 0), else
+# strtod, else a string (its get_value); the patterns are those C functions' whole-string syntax.
+_ROS_TRUE = frozenset({'Y', 'y', 'yes', 'Yes', 'YES', 'true', 'True', 'TRUE', 'on', 'On', 'ON'})
+_ROS_FALSE = frozenset({'N', 'n', 'no', 'No', 'NO', 'false', 'False', 'FALSE', 'off', 'Off',
+                        'OFF'})
+_STRTOL = re.compile(r'[+-]?(0[xX][0-9a-fA-F]+|0[0-7]*|[1-9][0-9]*)')
+_STRTOD_DEC = re.compile(r'[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?')
+_STRTOD_HEX = re.compile(
+    r'[+-]?0[xX]([0-9a-fA-F]+\.?[0-9a-fA-F]*|\.[0-9a-fA-F]+)([pP][+-]?[0-9]+)?')
+_STRTOD_WORD = re.compile(r'[+-]?(inf|infinity|nan(\([0-9a-zA-Z_]*\))?)', re.IGNORECASE)
+_YAML_SPECIAL = {'.nan': math.nan, '.NaN': math.nan, '.NAN': math.nan}
+_YAML_SPECIAL.update({f'{sign}.{word}': (-math.inf if sign == '-' else math.inf)
+                      for sign in ('', '+', '-') for word in ('inf', 'Inf', 'INF')})
+_INT64 = (-2**63, 2**63 - 1)
 
-    :raises ConfigError: the file is missing, is not YAML, or lacks ``/**: ros__parameters``.
-    """
-    path = Path(path)
+
+def _strtod(value: str) -> float | None:
+    if value in _YAML_SPECIAL:
+        return _YAML_SPECIAL[value]
+    if _STRTOD_WORD.fullmatch(value):
+        x = math.nan if value.lstrip('+-').lower().startswith('nan') else math.inf
+        return -x if value.startswith('-') else x
+    dec, hexa = _STRTOD_DEC.fullmatch(value), _STRTOD_HEX.fullmatch(value)
+    match = dec or hexa
+    if match is None:
+        return None
     try:
-        text = path.read_text(encoding='utf-8')
+        x = float(value) if dec else float.fromhex(value)
+    except OverflowError:
+        return None
+    # strtod sets ERANGE on overflow and on underflow; rcl then keeps the value as a string.
+    underflow = abs(x) < sys.float_info.min and any(c not in '0.' for c in match.group(1))
+    return None if math.isinf(x) or underflow else x
+
+
+def ros_scalar(value: str) -> bool | int | float | str:
+    """An unquoted YAML scalar read the way ROS 2's parameter-file parser reads it.
+
+    Bool words (``true``/``yes``/``on``/``y`` and their false forms, in three spellings), then an
+    integer as C ``strtol(value, 0)`` reads it (``0x1F`` is 31, ``010`` is 8), then a double as
+    ``strtod`` reads it (``1e-1``, ``1e5``, ``.5``, ``inf``, ``nan``, ``.inf``, ``-.inf``,
+    ``.nan``), else the string itself. Out-of-range numbers are strings, as in rcl.
+    """
+    if value in _ROS_TRUE:
+        return True
+    if value in _ROS_FALSE:
+        return False
+    if _STRTOL.fullmatch(value):
+        digits = value.lstrip('+-')
+        if digits[:2] in ('0x', '0X'):
+            number = int(digits[2:], 16)
+        else:
+            number = int(digits, 8 if digits.startswith('0') else 10)
+        number = -number if value.startswith('-') else number
+        if _INT64[0] <= number <= _INT64[1]:
+            return number
+    x = _strtod(value)
+    return value if x is None else x
+
+
+def _from_node(node: yaml.Node, where: str) -> Any:
+    # Plain scalars by the rcl rules; quoted and block scalars stay strings; keys are strings.
+    if isinstance(node, yaml.MappingNode):
+        out: dict[str, Any] = {}
+        for key, value in node.value:
+            if not isinstance(key, yaml.ScalarNode):
+                raise ConfigError(f'{where}: line {key.start_mark.line + 1}: parameter names '
+                                  'must be plain strings')
+            out[key.value] = _from_node(value, where)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [_from_node(item, where) for item in node.value]
+    assert isinstance(node, yaml.ScalarNode)
+    if node.style is not None:
+        return node.value
+    if node.value == '':
+        return None  # rcl: "No value"; the schema names the key
+    return ros_scalar(node.value)
+
+
+def parse_yaml(text: str, where: str) -> Any:
+    """Parse YAML ``text`` with the scalar rules of ROS 2's parameter files (:func:`ros_scalar`).
+
+    :raises ConfigError: not valid YAML; the message names ``where``.
+    """
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'{where} is not valid YAML: {" ".join(str(exc).split())}') from exc
+    return None if node is None else _from_node(node, where)
+
+
+def _read_text(path: Path) -> str:
+    try:
+        data = path.read_bytes()
     except OSError as exc:
         raise ConfigError(f'cannot read configuration {path}: {exc.strerror}') from exc
     try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path} is not valid YAML: {exc}') from exc
+        return data.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f'{path} is not a text (UTF-8) file: byte 0x{data[exc.start]:02x} at '
+                          f'offset {exc.start} cannot be decoded') from None
+
+
+def load_sections(path: str | Path) -> dict[str, dict[str, Any]]:
+    """Every section of a ROS 2 parameter file, its ``ros__parameters`` flattened, unvalidated.
+
+    Keys are the section names as written (``/**``, ``/master``, ...). Values are read with the
+    scalar rules of ROS 2's own parser (:func:`ros_scalar`).
+
+    :raises ConfigError: the file is missing, not UTF-8 text, not YAML, lacks a ``/**`` section,
+        or a section lacks ``ros__parameters``.
+    """
+    path = Path(path)
+    doc = parse_yaml(_read_text(path), str(path))
     if not isinstance(doc, Mapping) or SHARED_SECTION not in doc:
         raise ConfigError(f"{path} is not a ROS 2 parameter file with a '/**' section "
                           "(expected '/**:' then 'ros__parameters:')")
+    out = {}
     for node, section in doc.items():
         if not isinstance(section, Mapping) or 'ros__parameters' not in section:
             raise ConfigError(f"{path}: section '{node}' must contain 'ros__parameters'")
-    shared = doc[SHARED_SECTION]['ros__parameters']
-    if not isinstance(shared, Mapping):
-        raise ConfigError(f"{path}: '/**: ros__parameters' must be a mapping")
-    return flatten(shared)
+        params = section['ros__parameters']
+        if not isinstance(params, Mapping):
+            raise ConfigError(f"{path}: '{node}: ros__parameters' must be a mapping")
+        out[node] = flatten(params)
+    return out
+
+
+def load_parameters(path: str | Path) -> dict[str, Any]:
+    """Read the ``/**`` section of a ROS 2 parameter file as flat, unvalidated values.
+
+    :raises ConfigError: as :func:`load_sections`.
+    """
+    return load_sections(path)[SHARED_SECTION]
 
 
 def parse_override(text: str) -> tuple[str, Any]:
-    """Parse a command-line override ``name=value`` (the value is read as YAML).
+    """Parse a command-line override ``name=value`` (the value read as in a parameter file).
 
     :raises ConfigError: no ``=``, or an unknown name.
     """
@@ -249,11 +365,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not sep or not name:
         raise ConfigError(f"override {text!r} must look like name=value, e.g. scenario.anchor=own")
     spec_for(name)
-    try:
-        value = yaml.safe_load(raw)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'override {text!r}: value is not valid YAML: {exc}') from exc
-    return name, value
+    return name, parse_yaml(raw, f'override {text!r}: value')
 
 
 def load_config(path: str | Path, *, gains: str | None = None, duration: float | None = None,

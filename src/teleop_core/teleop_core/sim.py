@@ -36,15 +36,35 @@ from teleop_core.controller import (
     side_control,
 )
 from teleop_core.delay import dl_due, dl_push
+from teleop_core.errors import ConfigError
 from teleop_core.metrics import GainMetrics, gain_metrics
 from teleop_core.run_signals import RunSignals, run_title
 from teleop_core.stepper import SideStepper
 
-__all__ = ['LOG_COLUMNS', 'SideLog', 'SimResult', 'simulate']
+__all__ = ['LOG_COLUMNS', 'MAX_LOG_SAMPLES', 'SideLog', 'SimResult', 'check_size', 'simulate']
 
 LOG_COLUMNS = ('t', 'q1', 'q2', 'qd1', 'qd2', 'tau1', 'tau2', 'r1', 'r2', 'e1', 'e2',
                'theta_hat', 'd_hat', 'sigma_sq', 'saturated', 'operator_force')
 _NCOL = len(LOG_COLUMNS)
+MAX_LOG_SAMPLES = 2**22
+"""Published samples per side an offline run may log: 2 sides x 2^22 rows x 16 columns x 8 B is
+1 GiB of log buffers (70 min of simulated time at 1 kHz)."""
+
+
+def check_size(config: TeleopConfig) -> None:
+    """Refuse a run whose log buffers would not fit the bound, before anything is allocated.
+
+    :raises ConfigError: ``scenario.duration`` x ``timing.publish_rate`` above
+        :data:`MAX_LOG_SAMPLES`; the message names the keys, the bound and the value.
+    """
+    samples = math.ceil(config.n_steps / config.publish_every)
+    if samples > MAX_LOG_SAMPLES:
+        longest = MAX_LOG_SAMPLES / config.publish_rate
+        raise ConfigError(
+            f"parameter 'scenario.duration' = {config.duration:g} s at 'timing.publish_rate' = "
+            f'{config.publish_rate:g} Hz gives {samples} logged samples per side, more than the '
+            f'offline bound of {MAX_LOG_SAMPLES} (1 GiB of logs); the longest run is '
+            f'{longest:g} s')
 
 
 @njit
@@ -175,7 +195,9 @@ def simulate(config: TeleopConfig, *,
     :param progress: called with the simulated time after each chunk (for a progress bar).
     :param chunk_seconds: simulated time per compiled call between progress reports.
     :raises ArmDivergedError: an arm's state stopped being finite.
+    :raises ConfigError: the run is longer than the log buffers may be (:func:`check_size`).
     """
+    check_size(config)
     master = SideStepper(config, Side.MASTER)
     slave = SideStepper(config, Side.SLAVE)
     h_ns = master.h_ns

@@ -83,3 +83,10 @@ def test_a_diverging_arm_is_one_line_and_exit_3(capsys: pytest.CaptureFixture[st
     assert code == 3
     assert err.count('\n') == 1
     assert err.startswith('teleop-sim: error: the simulated master arm diverged')
+
+
+def test_a_huge_duration_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(['--config', CFG, '--duration', '1e6', '--no-progress']) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1
+    assert "'scenario.duration' = 1e+06 s" in err

@@ -137,6 +137,8 @@ def run(argv: Sequence[str]) -> int:
     """The single-run command."""
     args = _run_parser().parse_args(argv)
     config = _load(args, args.gains)
+    from teleop_core.sim import check_size
+    check_size(config)
     if args.bag:
         new_bag_path(args.bag)  # refused before the run, not after it
     result = _simulate(config, not args.no_progress, f'teleop-sim {config.gains}')
