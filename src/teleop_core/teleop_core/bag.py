@@ -95,7 +95,7 @@ class _Msgs:
     def controller(self, row: np.ndarray) -> bytes:
         # LOG_COLUMNS -> CONTROLLER_STATE_FIELDS
         values = np.array([row[0], row[7], row[8], row[9], row[10], row[11], row[12], row[13],
-                           row[5], row[6], row[14]])
+                           row[5], row[6], row[14], 0.0])  # mode: the offline run always tracks
         n = len(CONTROLLER_STATE_FIELDS)
         layout = self.layout(dim=[self.dim(label=','.join(CONTROLLER_STATE_FIELDS), size=n,
                                            stride=n)], data_offset=0)

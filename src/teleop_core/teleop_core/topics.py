@@ -30,9 +30,12 @@ __all__ = [
     'CUSTOM_SOURCE',
     'CUSTOM_START_NS',
     'CUSTOM_WARNING',
+    'DIAGNOSTICS_TOPIC',
+    'DIAGNOSTIC_ARRAY',
     'FLOAT64_ARRAY',
     'JOINT_STATE',
     'OPERATOR_FORCE_RATE',
+    'RECORDED_TOPICS',
     'RUN_TOPICS',
     'WRENCH_STAMPED',
     'joint_names',
@@ -42,10 +45,17 @@ __all__ = [
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLOAT64_ARRAY = 'std_msgs/msg/Float64MultiArray'
 WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
+DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+
+DIAGNOSTICS_TOPIC = 'diagnostics'
+"""Where every node reports its health (one DiagnosticStatus per node, about 1 Hz)."""
 
 CONTROLLER_STATE_FIELDS = ('t', 'r1', 'r2', 'e1', 'e2', 'theta_hat', 'd_hat', 'sigma_sq',
-                           'tau1', 'tau2', 'saturated')
-"""Layout of ``<side>/controller_state`` (std_msgs/Float64MultiArray, label = ','.join(...))."""
+                           'tau1', 'tau2', 'saturated', 'mode')
+"""Layout of ``<side>/controller_state`` (std_msgs/Float64MultiArray, label = ','.join(...)).
+
+``mode`` is the side's mode: 0 track, 1 hold, 2 fault (``teleop_runtime.side_mode.Mode``).
+"""
 
 CONTROLLER_STATE_RATE = 50.0
 """Hz, default rate of ``<side>/controller_state``."""
@@ -62,6 +72,9 @@ RUN_TOPICS: dict[str, str] = {
     'master/operator_force': WRENCH_STAMPED,
 }
 """The topics of a simulated run and their types."""
+
+RECORDED_TOPICS: dict[str, str] = {**RUN_TOPICS, DIAGNOSTICS_TOPIC: DIAGNOSTIC_ARRAY}
+"""What the recorder keeps of a distributed run: its topics and the nodes' health."""
 
 # Keys of the bag's custom metadata (metadata.yaml, custom_data).
 CUSTOM_GAINS = 'teleop.gains'

@@ -4,6 +4,12 @@ The controller runs once per measurement received on ``<side>/joint_states`` and
 effort on ``<side>/effort_controller/commands`` (std_msgs/Float64MultiArray ``[tau1, tau2]``).
 Before it runs, the measurement is predicted with the arm model to when the command will act
 (parameter ``driver_prediction_lead``; docs/driver.md).
+
+A measurement is checked like every input (refused ones are counted and never reach the
+controller); the command goes through the node's mode supervisor, so it is finite and bounded,
+and the hold law's while the link is lost. A watchdog timer publishes zero effort (what a
+ros2_control driver expects of a silent controller) and puts the side in hold when no fresh
+measurement arrives within ``safety.state_timeout``.
 """
 
 from __future__ import annotations
@@ -15,11 +21,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from teleop_core.controller import O_TAU
-from teleop_core.errors import SampleError
-from teleop_core.validate import vec2
 from teleop_runtime.cdr import decode_joint_state
-from teleop_runtime.node_log import log
 from teleop_runtime.runner import NodeThread
+from teleop_runtime.sample_gate import stamp_reason
 
 if TYPE_CHECKING:
     from teleop_runtime.side_node import SideNode
@@ -43,14 +47,36 @@ class DriverBackend:
         self._cmd = Float64MultiArray()
         self._cmd_pub = node.create_publisher(Float64MultiArray, node.params.topics.command,
                                               node.qos)
-        self._refused = 0
         self._max_prediction = 0
+        self._state_timeout_ns = round(node.config.safety.state_timeout * 1e9)
+        self._future_ns = round(node.config.safety.future_tolerance * 1e9)
+        self._last_measured: int | None = None
+        self._zero_commands = 0
         self.threads: list[NodeThread] = []
         node.create_subscription(JointState, node.params.topics.joint_states, self._on_measured,
                                  node.qos, raw=True)
         # Without measurements nothing else takes the inputs; keep the held samples fresh and
         # the reader history from overflowing while the driver is silent.
         node.create_timer(_DRAIN_PERIOD_S, lambda: node.take_inputs(node.now()))
+        node.create_timer(max(1e-3, node.config.safety.state_timeout / 2), self._watch_state)
+
+    def _watch_state(self) -> None:
+        """Zero effort and hold while no fresh measurement has arrived within the timeout."""
+        node = self._node
+        now = node.now()
+        start = node.start_time
+        if not start.is_set or now < start.ns:
+            return
+        last = start.ns if self._last_measured is None else self._last_measured
+        if now - last <= self._state_timeout_ns:
+            return
+        sup, t_ns = node.supervisor, max(node.stepper.t_ns, node.step_due(now) * node.stepper.h_ns)
+        if sup.set_link(t_ns, False):
+            node.mode_changed(sup.mode, t_ns)
+        sup.applied((0.0, 0.0))
+        self._cmd.data = [0.0, 0.0]
+        self._cmd_pub.publish(self._cmd)
+        self._zero_commands += 1
 
     def start(self) -> None:
         """Nothing to start: the subscription and the timer drive it."""
@@ -64,20 +90,45 @@ class DriverBackend:
         node.take_inputs(now)
         try:
             stamp, q_raw, qd_raw, _ = decode_joint_state(data)
-            q, qd = vec2(q_raw, 'measured q'), vec2(qd_raw, 'measured qd')
-        except (ValueError, SampleError) as exc:
-            self._refused += 1
-            log(node).error(f'measurement refused: {exc}', throttle_duration_sec=1.0)
+        except ValueError as exc:
+            node.refuse('joint_states', 'malformed', str(exc))
+            return
+        reason = (node.checker.check_state(q_raw, qd_raw)
+                  or stamp_reason(stamp, now, self._future_ns, self._state_timeout_ns))
+        if reason is not None:
+            node.refuse('joint_states', reason, f'stamp {stamp} ns, q {q_raw}, qd {qd_raw}')
             return
         if stamp < node.start_time.ns:
             return
+        self._last_measured = now
         node.ticks.mark(now)
-        q, qd, k_target = self._predict(q, qd, node.step_due(stamp), now)
-        st = node.stepper
-        tau = st.control(q, qd, max(1, k_target - st.k))
-        self._cmd.data = [float(tau[0]), float(tau[1])]
+        q, qd, k_target = self._predict(np.array(q_raw), np.array(qd_raw),
+                                        node.step_due(stamp), now)
+        tau = self._command(q, qd, k_target)
+        self._cmd.data = [tau[0], tau[1]]
         self._cmd_pub.publish(self._cmd)
         node.sample_published()
+
+    def _command(self, q: np.ndarray, qd: np.ndarray, k_target: int) -> tuple[float, float]:
+        """The supervised command at step ``k_target``: the controller's only when tracking."""
+        node = self._node
+        st, sup = node.stepper, node.supervisor
+        n = max(1, k_target - st.k)
+        t_ns = (st.k + n) * st.h_ns
+        if sup.set_link(t_ns, node.link_watch.fresh(t_ns)):
+            node.mode_changed(sup.mode, t_ns)
+        mode = sup.mode
+        ctrl = None
+        if sup.runs_controller:
+            raw = st.control(q, qd, n)
+            ctrl = (float(raw[0]), float(raw[1]))
+        else:
+            st.k += n  # holding: time goes on, the controller and its adaptive laws do not run
+        tau = sup.torque(t_ns, (float(qd[0]), float(qd[1])), ctrl)
+        if sup.mode is not mode:
+            node.mode_changed(sup.mode, t_ns)
+        st.out[O_TAU], st.out[O_TAU + 1] = tau
+        return tau
 
     def _predict(self, q: np.ndarray, qd: np.ndarray, k_meas: int, now: int
                  ) -> tuple[np.ndarray, np.ndarray, int]:
@@ -103,9 +154,10 @@ class DriverBackend:
         return x[:2], x[2:], k_act
 
     def stats(self) -> dict[str, object]:
-        """Refused measurements and the longest prediction (steps)."""
+        """Refused measurements, the longest prediction (steps), zero commands sent."""
         return {'max_steps_per_tick': self._max_prediction,
-                'refused_measurements': self._refused}
+                'refused_measurements': self._node.refusals.by_input.get('joint_states', 0),
+                'zero_effort_commands': self._zero_commands}
 
     def stop(self) -> None:
         """Nothing to stop: no thread of its own."""

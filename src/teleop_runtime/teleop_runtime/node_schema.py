@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any, TypeVar, Union, get_args, get_origin, get
 
 from teleop_core.config import Side
 from teleop_core.schema import Kind, ParamSpec, ParamValue
-from teleop_core.topics import CONTROLLER_STATE_RATE, OPERATOR_FORCE_RATE, RUN_TOPICS
+from teleop_core.topics import CONTROLLER_STATE_RATE, OPERATOR_FORCE_RATE, RECORDED_TOPICS
 
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
@@ -339,9 +339,9 @@ class RecorderParams:
     """Parameters of the bag recorder."""
 
     bag: str = param('directory of the new bag (must not exist)', '')
-    topics: tuple[str, ...] = param('topics to record', list(RUN_TOPICS))
+    topics: tuple[str, ...] = param('topics to record', list(RECORDED_TOPICS))
     types: tuple[str, ...] = param("message type of each topic, same order ('pkg/msg/Type')",
-                                   list(RUN_TOPICS.values()))
+                                   list(RECORDED_TOPICS.values()))
     # [''] rather than []: rclpy takes an empty list for a byte array.
     custom_data: tuple[str, ...] = param("entries 'key=value' stored in the bag metadata's "
                                          'custom_data', [''])

@@ -21,19 +21,32 @@ from rclpy.node import Node
 from rclpy.utilities import try_shutdown
 
 from teleop_core.errors import ConfigError
-from teleop_runtime.errors import NodeConfigError
+from teleop_runtime.errors import ArmDivergedError, NodeConfigError
 from teleop_runtime.node_log import log
 
 __all__ = [
+    'EXIT_CONFIG',
+    'EXIT_DIVERGED',
+    'EXIT_FAILED',
     'RT_PRIORITY_ENV',
     'NodeThread',
     'RCLError',
+    'RMWError',
     'apply_realtime_priority',
     'run_node',
 ]
 
 RCLError = _rclpy.RCLError
 """rclpy's error type; among others, what a publish into a context shut down by SIGINT raises."""
+RMWError = _rclpy.RMWError
+"""The middleware's error type; among others, what deserializing malformed bytes raises."""
+
+EXIT_FAILED = 1
+"""A worker thread of the node stopped on an error."""
+EXIT_CONFIG = 2
+"""A parameter was refused at start."""
+EXIT_DIVERGED = 4
+"""A simulated arm's state stopped being finite (:class:`ArmDivergedError`)."""
 
 RT_PRIORITY_ENV = 'TELEOP_RT_PRIORITY'
 """Environment variable: SCHED_RR priority (1-99) for the whole process; unset or 0 = normal."""
@@ -68,7 +81,8 @@ class NodeThread(threading.Thread):
 
     ``target`` runs once. An exception ends the thread (its traceback printed by
     ``threading.excepthook``), sets :attr:`failure` and shuts the node's context down, so the
-    spin loop of :func:`run_node` stops, the node closes and the process exits 1. An
+    spin loop of :func:`run_node` stops, the node closes and the process exits 1 (4 for an
+    :class:`ArmDivergedError`, reported in one line without a traceback). An
     :data:`RCLError` raised after the context was shut down (a publish racing SIGINT or SIGTERM)
     ends the thread normally. :func:`run_node` looks for these threads in the node's
     ``threads`` attribute.
@@ -79,6 +93,8 @@ class NodeThread(threading.Thread):
         self._context = context
         self._work = target
         self.failure: str | None = None
+        self.exit_code = 0
+        """What the process exits with because of this thread (0: it did not fail)."""
 
     def run(self) -> None:
         """Run the target; see the class docstring."""
@@ -90,9 +106,16 @@ class NodeThread(threading.Thread):
             if self._context.ok():
                 raise
             finished = True
+        except ArmDivergedError as exc:
+            # Not a bug of the node: one clear line, no traceback.
+            self.failure = str(exc)
+            self.exit_code = EXIT_DIVERGED
+            finished = True
+            try_shutdown(context=self._context)
         finally:
             if not finished:
                 self.failure = f'thread {self.name!r} stopped on an error (traceback above)'
+                self.exit_code = EXIT_FAILED
                 try_shutdown(context=self._context)
 
 
@@ -129,7 +152,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         pass
     except (ConfigError, NodeConfigError) as exc:
         print(f'configuration error: {exc}', file=sys.stderr)
-        return 2
+        return EXIT_CONFIG
     finally:
         if node is not None:
             close = getattr(node, 'close', None)
@@ -137,8 +160,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
                 close()
             node.destroy_node()  # type: ignore[no-untyped-call]
         try_shutdown()
-    failures = [t.failure for t in getattr(node, 'threads', ()) if t.failure is not None]
-    if failures:
-        print(f"node failed: {'; '.join(failures)}", file=sys.stderr)
-        return 1
+    failed = [t for t in getattr(node, 'threads', ()) if t.failure is not None]
+    if failed:
+        print(f"node failed: {'; '.join(t.failure for t in failed)}", file=sys.stderr)
+        code: int = max(t.exit_code for t in failed)
+        return code
     return 0

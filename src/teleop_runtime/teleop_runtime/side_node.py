@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Protocol
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -29,12 +30,13 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from teleop_core.config import Side
 from teleop_core.controller import O_E, O_R, O_SAT, O_SIG2, O_TAU
-from teleop_core.errors import SampleError
 from teleop_core.stepper import SideStepper, warm_kernels
-from teleop_core.topics import CONTROLLER_STATE_FIELDS
+from teleop_core.topics import CONTROLLER_STATE_FIELDS, DIAGNOSTICS_TOPIC
 from teleop_runtime.cdr import decode_joint_state
 from teleop_runtime.clock import ros_clock_ns
+from teleop_runtime.diagnostics import DIAGNOSTICS_PERIOD_S, diagnostic_array, status_level
 from teleop_runtime.driver_backend import DriverBackend
+from teleop_runtime.guarded_stepper import GuardedStepper
 from teleop_runtime.inbox import Inbox
 from teleop_runtime.link_stats import LinkStats
 from teleop_runtime.node_log import log
@@ -42,7 +44,9 @@ from teleop_runtime.node_schema import SideParams
 from teleop_runtime.parameters import StartTime, declare_params, declare_scenario
 from teleop_runtime.qos import make_qos
 from teleop_runtime.run_stats import CpuClock, RateStats, write_stats
-from teleop_runtime.runner import NodeThread, run_node
+from teleop_runtime.runner import NodeThread, RMWError, run_node
+from teleop_runtime.sample_gate import BoundsChecker, Refusals, SampleChecker, stamp_reason
+from teleop_runtime.side_mode import Mode, ModeSupervisor, Watchdog
 from teleop_runtime.sim_backend import SimBackend
 
 __all__ = ['SideBackend', 'SideNode', 'main']
@@ -87,8 +91,9 @@ class SideNode(Node):
         """Passes of the backend: loop cycles (sim) or measurements used (driver)."""
         self.published = RateStats()
         """Samples published: joint_states (sim) or commands (driver)."""
-        self.link = LinkStats(round(self.config.delay_to(side) * 1e9),
-                              self.config.publish_every * self.stepper.h_ns)
+        delay_ns = round(self.config.delay_to(side) * 1e9)
+        self.link = LinkStats(delay_ns, self.config.publish_every * self.stepper.h_ns)
+        self._init_safety(delay_ns)
         topics = self.params.topics
         self._cs_every = max(1, round(self.config.publish_rate
                                       / self.params.controller_state_rate))
@@ -105,8 +110,26 @@ class SideNode(Node):
         self.backend: SideBackend = (SimBackend(self) if self.params.arm == 'sim'
                                      else DriverBackend(self))
         self.threads = self.backend.threads
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self._log_start()
         self.backend.start()
+
+    def _init_safety(self, delay_ns: int) -> None:
+        """The entry checks, the mode supervisor and the link watchdog (``safety.*``)."""
+        safety = self.config.safety
+        self.checker: SampleChecker = BoundsChecker(safety)
+        self.refusals = Refusals()
+        self._future_ns = round(safety.future_tolerance * 1e9)
+        # A remote sample older than the delay plus the timeout is stale on arrival; the side
+        # holds once its newest remote sample is that old (scenario time of the stamps).
+        self._link_limit_ns = delay_ns + round(safety.remote_timeout * 1e9)
+        self.link_watch = Watchdog(self._link_limit_ns)
+        self.supervisor = ModeSupervisor(safety, self.config.controller.torque_limit)
+        self.guarded = GuardedStepper(self.stepper, self.supervisor, self.link_watch,
+                                      self.mode_changed)
+        self._newest_remote = -1
+        self._reported_refusals = 0
 
     def _log_start(self) -> None:
         c, start = self.config, self.start_time
@@ -138,26 +161,64 @@ class SideNode(Node):
             if remote:
                 self._apply_remote(data, t)
             else:
-                self._apply_operator(data)
+                self._apply_operator(data, t)
             now = max(now, t)
         return now
+
+    def refuse(self, source: str, reason: str, detail: str) -> None:
+        """Count a refused sample of ``source`` and log it (throttled: one line a second)."""
+        self.refusals.count(source, reason)
+        log(self).error(f'{source} sample refused ({reason}): {detail}',
+                        throttle_duration_sec=1.0)
 
     def _apply_remote(self, data: bytes, arrival: int) -> None:
         try:
             stamp, q, qd, _ = decode_joint_state(data)
-            self.stepper.receive(stamp - self.start_time.ns, q, qd)
-        except (ValueError, SampleError) as exc:
+        except ValueError as exc:
             self.link.refused += 1
-            log(self).error(f'remote_state sample refused: {exc}', throttle_duration_sec=1.0)
+            self.refuse('remote_state', 'malformed', str(exc))
             return
+        reason = (self.checker.check_state(q, qd)
+                  or stamp_reason(stamp, arrival, self._future_ns, self._link_limit_ns)
+                  or ('not_monotonic' if stamp < self._newest_remote else None))
+        if reason is not None:
+            self.link.refused += 1
+            self.refuse('remote_state', reason, f'stamp {stamp} ns (arrived {arrival} ns), '
+                        f'q {q}, qd {qd}')
+            return
+        self._newest_remote = stamp
+        self.stepper.receive(stamp - self.start_time.ns, q, qd)
         self.link.arrive(stamp, arrival)
+        self.link_watch.feed(stamp - self.start_time.ns)
 
-    def _apply_operator(self, data: bytes) -> None:
+    def _apply_operator(self, data: bytes, arrival: int) -> None:
         try:
             msg = deserialize_message(data, WrenchStamped)
-            self.stepper.set_external_force(msg.wrench.force.x, msg.wrench.force.y)
-        except SampleError as exc:
-            log(self).error(f'operator_force refused: {exc}', throttle_duration_sec=1.0)
+        except RMWError as exc:
+            self.refuse('operator_force', 'malformed', str(exc))
+            return
+        f = msg.wrench.force
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        # No age limit: an operator force is held until the next one, whenever it was sent.
+        reason = (self.checker.check_force(f.x, f.y)
+                  or stamp_reason(stamp, arrival, self._future_ns, None))
+        if reason is not None:
+            self.refuse('operator_force', reason, f'force ({f.x:g}, {f.y:g}) N, stamp {stamp}')
+            return
+        self.stepper.set_external_force(f.x, f.y)
+
+    def mode_changed(self, mode: Mode, t_ns: int) -> None:
+        """Log a change of mode (scenario time ``t_ns``)."""
+        age = self.link_watch.age_ns(t_ns) * 1e-6
+        text = (f'mode {mode.name.lower()} at t = {t_ns * 1e-9:.3f} s (newest remote sample '
+                f'{age:.1f} ms old, limit {self._link_limit_ns * 1e-6:g} ms)')
+        if mode is Mode.FAULT:
+            log(self).error(text + ': the controller gave a non-finite torque; holding for '
+                            'the rest of the run')
+        elif mode is Mode.HOLD:
+            log(self).warning(text + ': holding')
+        else:
+            log(self).info(text + ': tracking again')
 
     # ---- outputs -----------------------------------------------------------------------------
     def sample_published(self) -> None:
@@ -168,8 +229,24 @@ class SideNode(Node):
             o = st.out
             theta, d = st.estimates
             self._cs.data = [max(0.0, st.t - self.config.dt), o[O_R], o[O_R + 1], o[O_E],
-                             o[O_E + 1], theta, d, o[O_SIG2], o[O_TAU], o[O_TAU + 1], o[O_SAT]]
+                             o[O_E + 1], theta, d, o[O_SIG2], o[O_TAU], o[O_TAU + 1], o[O_SAT],
+                             float(self.supervisor.mode)]
             self._cs_pub.publish(self._cs)
+
+    def _publish_diagnostics(self) -> None:
+        """One DiagnosticStatus: OK tracking, WARN holding or refusing, ERROR in fault."""
+        mode = self.supervisor.mode
+        refused = self.refusals.total
+        level = status_level(mode, refused > self._reported_refusals)
+        self._reported_refusals = refused
+        t_ns = self.stepper.t_ns
+        values = {'mode': mode.name.lower(),
+                  'link_age_ms': f'{self.link_watch.age_ns(t_ns) * 1e-6:.1f}',
+                  'link_limit_ms': f'{self._link_limit_ns * 1e-6:g}', 'refused': str(refused),
+                  **{f'refused.{r}': str(n) for r, n in sorted(self.refusals.by_reason.items())}}
+        self._diag_pub.publish(diagnostic_array(
+            self.now(), self.get_fully_qualified_name(), level,
+            f'{mode.name.lower()}, {refused} samples refused', values))
 
     # ---- shutdown ----------------------------------------------------------------------------
     def stats(self) -> dict[str, object]:
@@ -183,7 +260,15 @@ class SideNode(Node):
             'ticks': self.ticks.to_dict(), 'published': self.published.to_dict(),
             'remote': self.link.to_dict(), 'cpu': self._cpu.to_dict(),
             'taken': {tap.topic: tap.count for tap in self._inbox.taps},
+            'refused': self.refusals.to_dict(), 'safety': self._safety_stats(),
         }
+
+    def _safety_stats(self) -> dict[str, object]:
+        """The mode, its changes and the oldest the newest remote sample got."""
+        sup = self.supervisor
+        return {'mode': sup.mode.name.lower(), 'transitions': sup.transitions,
+                'max_link_age_ms': self.link_watch.max_age_ns * 1e-6,
+                'link_limit_ms': self._link_limit_ns * 1e-6}
 
     def close(self) -> None:
         """Stop the backend, write the statistics file and log a one-line summary."""
@@ -192,7 +277,8 @@ class SideNode(Node):
         self._inbox.destroy()
         link = self.link
         print(f'[{self.side.value}] steps {self.stepper.k}, remote received {link.count}, '
-              f'lost {link.lost}, reordered {link.reordered}', flush=True)
+              f'lost {link.lost}, reordered {link.reordered}, refused {self.refusals.total}, '
+              f'mode {self.supervisor.mode.name.lower()}', flush=True)
 
 
 def main(args: Sequence[str] | None = None, side: Side = Side.MASTER) -> int:

@@ -4,7 +4,9 @@ A loop thread wakes on a ``loop_rate`` grid from the scenario start, the way a r
 update loop does: it takes every input that has arrived since its last pass, advances the stepper
 to each input's arrival step and applies it there, then advances to the step the ROS clock says
 is due (:class:`teleop_core.catch_up.CatchUp`), publishing ``<side>/joint_states`` at every
-sample boundary (``timing.publish_rate``), stamped with the step time of the sample. Jitter is
+sample boundary (``timing.publish_rate``), stamped with the step time of the sample. The stepper
+runs under the node's mode supervisor (:class:`teleop_runtime.guarded_stepper.GuardedStepper`):
+a chunk stops at the link watchdog's deadline, and a held or faulted side steps its hold. Jitter is
 caught up without drift and each input is held from the step at which it arrived, however late
 the loop took it; the executor thread only serves parameters.
 """
@@ -70,7 +72,9 @@ class SimBackend:
     def _advance_to(self, now: int) -> None:
         """Advance to the last step due at ``now``, publishing every sample boundary crossed."""
         node = self._node
-        chunk = self._catch_up.run(node.stepper, node.step_due(now), self._publish_sample)
+        guarded = node.guarded
+        chunk = self._catch_up.run(guarded, node.step_due(now), self._publish_sample,
+                                   guarded.next_event)
         if chunk is None:
             return
         self._max_chunk = max(self._max_chunk, chunk)

@@ -1,0 +1,111 @@
+"""What a node lets in: the plausibility of an incoming sample and the counts of refusals.
+
+A refused sample never reaches a control or adaptive law. The checks are of two kinds:
+
+* the values (:class:`SampleChecker`): the shape, finiteness and the ``safety.*`` bounds of a joint
+  state or an operator force; :class:`BoundsChecker` is the node's stand-in for
+  ``teleop_core.plausibility`` (same reasons), which replaces it when the two branches meet;
+* the stamp against the receiver's clock (:func:`stamp_reason`): a sender's clock is never trusted
+  for a schedule, so a stamp too far ahead, or older than the staleness limit, is refused.
+
+:class:`Refusals` counts each refusal per reason, for the statistics and the diagnostics.
+This module does not import rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Protocol
+
+from teleop_core.config import SafetyParams
+
+__all__ = [
+    'REASONS',
+    'BoundsChecker',
+    'Refusals',
+    'SampleChecker',
+    'stamp_reason',
+]
+
+REASONS = ('shape', 'non_finite', 'position', 'velocity', 'force', 'future', 'stale',
+           'not_monotonic', 'malformed', 'queue_full')
+"""Why a sample is refused: the plausibility reasons, plus ``malformed`` (bytes that do not
+decode) and ``queue_full`` (a channel line at its bound)."""
+
+
+class SampleChecker(Protocol):
+    """The value checks of an incoming sample: the reason it is refused, or None."""
+
+    def check_state(self, q: Sequence[float], qd: Sequence[float]) -> str | None:
+        """A joint state (positions, velocities)."""
+
+    def check_force(self, fx: float, fy: float) -> str | None:
+        """An operator force (task space, N)."""
+
+
+class BoundsChecker:
+    """:class:`SampleChecker` of the ``safety.*`` bounds (position window, velocity, force)."""
+
+    def __init__(self, safety: SafetyParams):
+        self._lo = safety.position_min
+        self._hi = safety.position_max
+        self._vmax = safety.velocity_limit
+        self._fmax = safety.force_limit
+
+    def check_state(self, q: Sequence[float], qd: Sequence[float]) -> str | None:
+        """``shape``, ``non_finite``, ``position`` or ``velocity``; None when plausible."""
+        if len(q) != 2 or len(qd) != 2:
+            return 'shape'
+        if not all(math.isfinite(v) for v in (*q, *qd)):
+            return 'non_finite'
+        if any(not lo <= v <= hi for v, lo, hi in zip(q, self._lo, self._hi, strict=True)):
+            return 'position'
+        if any(abs(v) > self._vmax for v in qd):
+            return 'velocity'
+        return None
+
+    def check_force(self, fx: float, fy: float) -> str | None:
+        """``non_finite`` or ``force`` (the magnitude above ``safety.force_limit``)."""
+        if not (math.isfinite(fx) and math.isfinite(fy)):
+            return 'non_finite'
+        if math.hypot(fx, fy) > self._fmax:
+            return 'force'
+        return None
+
+
+def stamp_reason(stamp_ns: int, now_ns: int, future_ns: int, max_age_ns: int | None
+                 ) -> str | None:
+    """Why a sample stamped ``stamp_ns`` is refused at ``now_ns``, or None when acceptable.
+
+    ``future``: more than ``future_ns`` after ``now_ns``; ``stale``: more than ``max_age_ns``
+    before it (None: no age limit).
+    """
+    if stamp_ns - now_ns > future_ns:
+        return 'future'
+    if max_age_ns is not None and now_ns - stamp_ns > max_age_ns:
+        return 'stale'
+    return None
+
+
+class Refusals:
+    """Refused samples counted per reason (and per input)."""
+
+    def __init__(self) -> None:
+        self.by_reason: dict[str, int] = {}
+        self.by_input: dict[str, int] = {}
+
+    def count(self, source: str, reason: str) -> None:
+        """Account one sample of ``source`` refused for ``reason``."""
+        self.by_reason[reason] = self.by_reason.get(reason, 0) + 1
+        self.by_input[source] = self.by_input.get(source, 0) + 1
+
+    @property
+    def total(self) -> int:
+        """Samples refused so far."""
+        return sum(self.by_reason.values())
+
+    def to_dict(self) -> dict[str, object]:
+        """Total, per reason and per input."""
+        return {'total': self.total, 'by_reason': dict(sorted(self.by_reason.items())),
+                'by_input': dict(sorted(self.by_input.items()))}
