@@ -56,6 +56,9 @@ def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) 
         # Matched by the publishers themselves: samples sent before that would not arrive.
         pr.wait_for(lambda: pub_m.get_subscription_count() > 0
                     and pub_s.get_subscription_count() > 0, 10.0, 'the channel subscribing')
+        # Until discovery has settled on the channel's side too, the first samples reach it
+        # late (retransmitted), and a sample older than T + safety.remote_timeout is dropped.
+        time.sleep(1.0)
         sent: list[int] = []
 
         def burst(n: int) -> None:
@@ -92,7 +95,7 @@ def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) 
     assert code == 0, channel.output()
     log = channel.output()
     assert 'parameter update: channel.forward_delay changed from 0.05 s to 0.1 s' in log
-    assert '/master/joint_states: sample refused' in log
+    assert '/master/joint_states: sample dropped (malformed)' in log
     stats = json.loads(stats_file.read_text())
     assert stats['refused'] == 1
     assert stats['forward']['received'] == stats['forward']['delivered'] == 300

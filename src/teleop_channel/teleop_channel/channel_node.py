@@ -13,8 +13,15 @@ executor timer, so its accuracy is the thread wake-up latency (tens of microseco
 timer period. The same thread takes the input samples (:mod:`teleop_runtime.inbox`) each time it
 wakes, and at least every ``input_poll_period``, so the inputs cost no executor wake-up of their
 own; a sample is taken well before it is due as long as the delays exceed that period plus the
-sender's publication latency. The delays change at run time only through a parameter update
-(``ros2 param set /channel channel.forward_delay 0.2``), which is validated and logged.
+sender's publication latency.
+
+The channel never trusts a sender's clock for its schedule: a sample stamped more than
+``safety.future_tolerance`` ahead of the channel's clock, or older on arrival than the line's delay
+plus ``safety.remote_timeout`` (it would be stale at the receiver), is dropped and counted; so is
+one released later than that after its due time, and one arriving at a line that holds
+``queue_limit`` samples. The delays change at run time only through a parameter update
+(``ros2 param set /channel channel.forward_delay 0.2``), which must pass the same certificate as
+at start (:mod:`teleop_channel.delay_gate`) unless ``allow_uncertified`` is 1; it is logged.
 """
 
 from __future__ import annotations
@@ -32,8 +39,11 @@ from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
+from teleop_channel.delay_gate import certify_delays
 from teleop_channel.line_stats import LineStats
+from teleop_core.config import TeleopConfig
 from teleop_core.delay_fifo import DelayFifo, next_due, pop_due
+from teleop_core.errors import ConfigError
 from teleop_core.schema import SCHEMA
 from teleop_runtime.cdr import header_stamp_ns
 from teleop_runtime.clock import ros_clock_ns
@@ -44,6 +54,7 @@ from teleop_runtime.parameters import declare_params, declare_scenario, validate
 from teleop_runtime.qos import make_qos
 from teleop_runtime.run_stats import CpuClock, write_stats
 from teleop_runtime.runner import NodeThread, run_node
+from teleop_runtime.sample_gate import Refusals, stamp_reason
 
 __all__ = ['DELAY_PARAMS', 'ChannelNode', 'delivery_pins', 'main']
 
@@ -61,9 +72,12 @@ class _Line:
     pub: Publisher
     stats: LineStats
 
+    refusals: Refusals
+
     def to_dict(self) -> dict[str, object]:
-        """The line's statistics, its queue and its current delay."""
-        return {**self.stats.to_dict(), 'pending': len(self.fifo),
+        """The line's statistics, its refusals, its queue and its current delay."""
+        return {**self.stats.to_dict(), 'refused': self.refusals.to_dict(),
+                'pending': len(self.fifo),
                 'max_queue': self.fifo.max_len, 'delay_ms': self.fifo.delay_ns * 1e-6}
 
 
@@ -85,8 +99,12 @@ class ChannelNode(Node):
 
     def __init__(self, **kwargs: object):
         super().__init__('channel', **kwargs)  # type: ignore[arg-type]
-        config = declare_scenario(self, writable=DELAY_PARAMS)
+        self.config = config = declare_scenario(self, writable=DELAY_PARAMS)
         self.params = p = declare_params(self, ChannelParams)
+        self._future_ns = round(config.safety.future_tolerance * 1e9)
+        self._timeout_ns = round(config.safety.remote_timeout * 1e9)
+        self._candidate: TeleopConfig | None = None
+        self._uncertified: list[dict[str, object]] = []
         self._cpu = CpuClock()
         self._now = ros_clock_ns(self)
         self._lead_ns = round(p.delivery_lead * 1e9)
@@ -102,7 +120,6 @@ class ChannelNode(Node):
                                    config.backward_delay, qos)
         self._lines = (self.forward, self.backward)
         self._fifos = [line.fifo for line in self._lines]
-        self._refused = 0
         self._specs = {n: SCHEMA[n] for n in DELAY_PARAMS}
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -120,22 +137,32 @@ class ChannelNode(Node):
         """The ``name`` line from topic ``source`` to ``dest``, delayed by ``delay_s``."""
         return _Line(name, f'channel.{name}_delay', self._inbox.subscribe(JointState, source, qos),
                      DelayFifo(round(delay_s * 1e9)), self.create_publisher(JointState, dest, qos),
-                     LineStats(self._lead_ns))
+                     LineStats(self._lead_ns), Refusals())
 
     def _take(self) -> None:
-        """Queue every input sample that has arrived (called with the lock held)."""
+        """Queue every plausible input sample that has arrived (called with the lock held)."""
         for line in self._lines:
             while (got := line.tap.take()) is not None:
                 data, arrival = got
                 try:
                     stamp = header_stamp_ns(data)
                 except ValueError as exc:
-                    self._refused += 1
-                    log(self).error(f'{line.tap.topic}: sample refused: {exc}',
-                                    throttle_duration_sec=1.0)
+                    self._refuse(line, 'malformed', str(exc))
+                    continue
+                reason = stamp_reason(stamp, arrival, self._future_ns,
+                                      line.fifo.delay_ns + self._timeout_ns)
+                if reason is None and len(line.fifo) >= self.params.queue_limit:
+                    reason = 'queue_full'
+                if reason is not None:
+                    self._refuse(line, reason, f'stamp {stamp} ns, arrived {arrival} ns')
                     continue
                 line.stats.arrive(stamp, arrival)
                 line.fifo.push(stamp, data)
+
+    def _refuse(self, line: _Line, reason: str, detail: str) -> None:
+        line.refusals.count(line.tap.topic, reason)
+        log(self).error(f'{line.tap.topic}: sample dropped ({reason}): {detail}',
+                        throttle_duration_sec=1.0)
 
     def _deliver(self, cpu: int | None) -> None:
         """A delivery thread: take the inputs once per wake-up, publish all that is due.
@@ -155,7 +182,12 @@ class ChannelNode(Node):
                     continue
                 for released in batch:
                     line = self._lines[released.line]
-                    line.stats.deliver(released.stamp, self._now() - released.due)
+                    late = self._now() - released.due
+                    if late > self._timeout_ns:
+                        # Stale at the receiver anyway (the channel stalled, or the delay shrank).
+                        self._refuse(line, 'stale', f'released {late * 1e-6:.1f} ms after due')
+                        continue
+                    line.stats.deliver(released.stamp, late)
                     line.pub.publish(released.item)
 
     def _sleep_s(self) -> float:
@@ -166,9 +198,32 @@ class ChannelNode(Node):
         return max(0.0, min(self._poll_s, (due - self._lead_ns - self._now()) * 1e-9))
 
     def _validate(self, parameters: Sequence[Parameter]) -> SetParametersResult:
-        return validate_updates(parameters, self._specs)
+        """Range checks, then the delay certificate with the running gains."""
+        result = validate_updates(parameters, self._specs)
+        delays = {p.name: float(p.value) for p in parameters if p.name in DELAY_PARAMS}
+        if not result.successful or not delays:
+            return result
+        try:
+            candidate = self.config.with_overrides(**delays)
+        except ConfigError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        verdict = certify_delays(candidate)
+        change = ', '.join(f'{n} = {v:g} s' for n, v in delays.items())
+        if not verdict.certified:
+            if not self.params.allow_uncertified:
+                return SetParametersResult(
+                    successful=False, reason=f'refused, not certified ({change}): '
+                    f'{verdict.message} (allow_uncertified = 1 would accept it)')
+            log(self).warning(f'uncertified delay update accepted (allow_uncertified = 1): '
+                              f'{change}: {verdict.message}')
+            self._uncertified.append({'update': delays, 'verdict': verdict.message,
+                                      'ros_time_ns': self._now()})
+        self._candidate = candidate
+        return SetParametersResult(successful=True, reason=verdict.message)
 
     def _apply(self, parameters: Sequence[Parameter]) -> None:
+        if self._candidate is not None:
+            self.config, self._candidate = self._candidate, None
         for param in parameters:
             line = next((ln for ln in self._lines if ln.delay_param == param.name), None)
             if line is None:
@@ -183,8 +238,10 @@ class ChannelNode(Node):
 
     def stats(self) -> dict[str, object]:
         """Per-line counts and delivery errors, CPU share."""
-        return {'node': 'channel', 'refused': self._refused, 'forward': self.forward.to_dict(),
-                'backward': self.backward.to_dict(), 'cpu': self._cpu.to_dict()}
+        refused = sum(line.refusals.total for line in self._lines)
+        return {'node': 'channel', 'refused': refused, 'forward': self.forward.to_dict(),
+                'backward': self.backward.to_dict(), 'cpu': self._cpu.to_dict(),
+                'uncertified_updates': self._uncertified}
 
     def close(self) -> None:
         """Stop the delivery threads and write the statistics file."""

@@ -39,6 +39,7 @@ __all__ = [
     'QosParams',
     'RecorderParams',
     'SideParams',
+    'all_node_param_names',
     'fill',
     'node_params',
     'param',
@@ -304,6 +305,14 @@ class ChannelParams:
     # stalled CPU does not hold a delivery up (docs/timing.md).
     delivery_threads: int = param('delivery threads, each pinned to a CPU of its own (at most '
                                   'one per CPU); 1 = one thread, not pinned', 2, low=1, high=64)
+    # Bounds the memory a flood can take; 10 s of samples at the default rate.
+    queue_limit: int = param('most samples queued on each line; a sample arriving at a full '
+                             'line is dropped and counted', 10000, unit='messages', low=1,
+                             high=10_000_000)
+    # Read-only on purpose: bypassing the certificate is a decision taken at start.
+    allow_uncertified: int = param('1 = accept a run-time delay update the LMI does not certify '
+                                   '(logged at WARN, recorded in the statistics); 0 = refuse it '
+                                   'with the verdict', 0, low=0, high=1)
     topics: ChannelTopics
     qos: QosParams
     stats_file: str = _stats_file()
@@ -351,3 +360,10 @@ class RecorderParams:
     start_time_ns: int = _start_time()
     qos: QosParams
     stats_file: str = _stats_file()
+
+
+def all_node_param_names() -> frozenset[str]:
+    """Every node-only parameter name some teleop node declares (of either side)."""
+    classes = (SideParams, ArmSimParams, ChannelParams, OperatorParams, RecorderParams)
+    return frozenset(p.spec.name for cls in classes for side in Side
+                     for p in node_params(cls, side))

@@ -9,6 +9,7 @@ bounds a ROS range cannot express.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -28,9 +29,10 @@ from teleop_core.errors import ConfigError
 from teleop_core.schema import SCHEMA, Kind, ParamSpec, ParamValue
 from teleop_runtime.errors import NodeConfigError
 from teleop_runtime.node_log import log
-from teleop_runtime.node_schema import NodeParam, P, fill, node_params
+from teleop_runtime.node_schema import NodeParam, P, all_node_param_names, fill, node_params
 
-__all__ = ['StartTime', 'declare_params', 'declare_scenario', 'descriptor', 'validate_updates']
+__all__ = ['StartTime', 'declare_params', 'declare_scenario', 'descriptor', 'refuse_unknown',
+           'validate_updates']
 
 _ROS_TYPE = {
     Kind.DOUBLE: (ParameterType.PARAMETER_DOUBLE, Parameter.Type.DOUBLE),
@@ -101,9 +103,41 @@ def declare_params(node: Node, cls: type[P], side: Side | None = None) -> P:
 
     :param side: the node's side, for a node that has one (``{side}`` defaults, side-only
         parameters).
-    :raises NodeConfigError: a value is invalid; the message names the key, bound and value.
+    The node's parameters are then complete: a value given for a name it did not declare is
+    refused (:func:`refuse_unknown`).
+
+    :raises NodeConfigError: a value is invalid, or given for an undeclared name; the message
+        names the key (and, for a misspelling, the closest declared names).
     """
-    return fill(cls, _declare_checked(node, node_params(cls, side)))
+    params = fill(cls, _declare_checked(node, node_params(cls, side)))
+    refuse_unknown(node)
+    return params
+
+
+def refuse_unknown(node: Node) -> None:
+    """Refuse a value given to ``node`` for a name it never declared (a misspelling).
+
+    Such a value (its own parameter file section, ``-p``) would otherwise be ignored silently.
+
+    The shared scenario names (the ``/**`` section) are not a node's own, whether it declares
+    them or not; nor are the names of the other teleop nodes' parameters, which a launcher may
+    give every node alike (``start_time_ns``): a misspelling is none of these.
+
+    :raises NodeConfigError: naming the key and the closest declared names.
+    """
+    # rclpy keeps every override it was given, declared or not (no public accessor).
+    given: dict[str, Any] = getattr(node, '_parameter_overrides', {})
+    declared = set(node._parameters)  # the same: no public list of the declared names
+    unknown = sorted(set(given) - declared - set(SCHEMA) - all_node_param_names())
+    if not unknown:
+        return
+    hints = []
+    for key in unknown:
+        close = difflib.get_close_matches(key, sorted(declared), n=3, cutoff=0.6)
+        hints.append(f"'{key}'" + (f" (did you mean {', '.join(map(repr, close))}?)"
+                                   if close else ''))
+    raise NodeConfigError(f'unknown parameter{"s" if len(unknown) > 1 else ""} of node '
+                          f'{node.get_fully_qualified_name()}: {"; ".join(hints)}')
 
 
 def _declare_checked(node: Node, params: Sequence[NodeParam]) -> dict[str, ParamValue]:
