@@ -1,0 +1,154 @@
+"""Fail-safe over DDS, nodes started without the launcher: link loss, resync, hostile inputs."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import WrenchStamped
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from teleop_core.topics import CONTROLLER_STATE_FIELDS
+from teleop_runtime.cdr import JointStateCodec
+from tests.ros_harness import Proc, Received, node_argv, probe, processes
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+_MODE = CONTROLLER_STATE_FIELDS.index('mode')
+_T, _TAU = CONTROLLER_STATE_FIELDS.index('t'), CONTROLLER_STATE_FIELDS.index('tau1')
+LIMIT = 200.0
+
+
+def _rows(rec: Received) -> np.ndarray:
+    return np.array([deserialize_message(d, Float64MultiArray).data for d in list(rec.data)])
+
+
+def _efforts(rec: Received) -> np.ndarray:
+    return np.array([deserialize_message(d, JointState).effort for d in list(rec.data)])
+
+
+def _mode_since(rec: Received, n: int) -> float | None:
+    rows = _rows(rec)
+    return None if len(rows) <= n else float(rows[-1, _MODE])
+
+
+def test_channel_loss_holds_both_sides_bounded_and_they_resync(
+        tmp_path: Path, kernels: None) -> None:
+    """Kill the channel: both sides hold within the timeout; restart it: both track again."""
+    domain = 61
+    start = time.time_ns() + 3_000_000_000
+    procs = [Proc(n, node_argv(f'teleop_{n}.{n}', f'start_time_ns:={start}'),
+                  tmp_path / f'{n}.log') for n in ('master', 'slave')]
+    channel = Proc('channel', node_argv('teleop_channel.channel_node'), tmp_path / 'ch.log')
+    with probe(domain) as pr, processes([*procs, channel], domain):
+        cs = {s: pr.subscribe(f'/{s}/controller_state', Float64MultiArray) for s in procs_names()}
+        js = {s: pr.subscribe(f'/{s}/joint_states', JointState) for s in procs_names()}
+        pr.wait_for(lambda: all(len(c.data) > 100 for c in cs.values()), 30.0, 'running')
+        assert all(_mode_since(c, 0) == 0.0 for c in cs.values())  # tracking
+        n0 = {s: len(c.data) for s, c in cs.items()}
+        t_kill = time.monotonic()
+        channel.send(signal.SIGKILL)
+        pr.wait_for(lambda: all(_mode_since(c, n0[s]) == 1.0 for s, c in cs.items()), 5.0,
+                    'both sides holding')
+        time_to_hold = time.monotonic() - t_kill
+        time.sleep(1.0)
+        n1 = {s: len(c.data) for s, c in cs.items()}
+        channel2 = Proc('channel2', node_argv('teleop_channel.channel_node'),
+                        tmp_path / 'ch2.log')
+        channel2.start(channel_env(domain))
+        t_restart = time.monotonic()
+        try:
+            pr.wait_for(lambda: all(_mode_since(c, n1[s]) == 0.0 for s, c in cs.items()), 30.0,
+                        'both sides tracking again')
+            time_to_resync = time.monotonic() - t_restart
+            time.sleep(0.5)
+        finally:
+            channel2.stop()
+        codes = [p.stop() for p in procs]
+    assert codes == [0, 0], [p.output() for p in procs]
+    for s in procs_names():
+        rows = _rows(cs[s])
+        held = rows[rows[:, _MODE] == 1.0]
+        eff = _efforts(js[s])
+        assert np.all(np.isfinite(eff))
+        assert np.max(np.abs(eff)) <= LIMIT
+        peak = float(np.max(np.abs(held[:, _TAU:_TAU + 2])))
+        assert peak <= LIMIT
+        print(f'{s}: time to hold {time_to_hold:.3f} s, peak |tau| in hold {peak:.2f} N m, '
+              f'time to resync after the restart {time_to_resync:.2f} s')
+
+
+def procs_names() -> tuple[str, str]:
+    """The two sides."""
+    return ('master', 'slave')
+
+
+def channel_env(domain: int) -> dict[str, str]:
+    """Environment of a node process of ``domain``."""
+    from tests.ros_harness import child_env
+
+    return child_env(domain)
+
+
+def test_hostile_publisher_never_crashes_a_side_nor_gets_through(
+        tmp_path: Path, kernels: None) -> None:
+    """NaN, wrong shapes, absurd values, future and past stamps, a huge force, a flood."""
+    domain = 62
+    stats = tmp_path / 'master.json'
+    master = Proc('master', node_argv('teleop_master.master', 'start_time_ns:=0',
+                                      f'stats_file:={stats}'), tmp_path / 'master.log')
+    codec = JointStateCodec(['slave_joint1', 'slave_joint2'])
+    with probe(domain) as pr, processes([master], domain):
+        js = pr.subscribe('/master/joint_states', JointState)
+        cs = pr.subscribe('/master/controller_state', Float64MultiArray)
+        remote = pr.publisher('/master/remote_state', JointState)
+        force = pr.publisher('/master/operator_force', WrenchStamped)
+        pr.wait_for_publishers(['/master/joint_states'], 20.0, [master])
+        pr.wait_for(lambda: remote.get_subscription_count() > 0
+                    and force.get_subscription_count() > 0, 10.0, 'the master subscribing')
+        time.sleep(1.0)
+        now = time.time_ns
+        bad = [codec.encode(now(), math.nan, 0.0, 0.0, 0.0, 0.0, 0.0),
+               codec.encode(now(), 1e6, 0.0, 0.0, 0.0, 0.0, 0.0),
+               codec.encode(now(), 0.1, 0.0, 1e4, 0.0, 0.0, 0.0),
+               codec.encode(now() + 10_000_000_000, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0),
+               codec.encode(now() - 10_000_000_000, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0),
+               b'\x00\x01\x00\x00\x00\x00']
+        shape = JointState(position=[0.1], velocity=[0.0, 0.0, 0.0])
+        shape.header.stamp.sec, shape.header.stamp.nanosec = divmod(now(), 1_000_000_000)
+        for data in bad:
+            remote.publish(data)
+        remote.publish(shape)
+        huge = WrenchStamped()
+        huge.wrench.force.x = 1e6
+        nan = WrenchStamped()
+        nan.wrench.force.y = math.nan
+        force.publish(huge)
+        force.publish(nan)
+        force.publish(b'\x00\x01\x00')
+        for _ in range(5000):  # a flood of absurd samples
+            remote.publish(bad[1])
+        n = len(js.data)
+        pr.wait_for(lambda: len(js.data) > n + 2000, 20.0, 'joint_states after the attack')
+        code = master.stop(signal.SIGINT)
+    assert code == 0, master.output()
+    eff = _efforts(js)
+    assert np.all(np.isfinite(eff))
+    assert np.max(np.abs(eff)) <= LIMIT
+    rows = _rows(cs)
+    assert np.all(np.isfinite(rows))
+    refused = json.loads(stats.read_text())['refused']
+    by_reason = refused['by_reason']
+    for reason in ('non_finite', 'position', 'velocity', 'future', 'stale', 'shape', 'malformed',
+                   'force'):
+        assert by_reason.get(reason, 0) >= 1, refused
+    assert refused['by_input']['operator_force'] == 3, refused
+    # The flood is bounded by the reader history (qos.depth 1000): what was kept was refused.
+    assert refused['total'] >= 1000, refused
