@@ -95,6 +95,7 @@
       <profiles>
         <profile ns="/" node="master">
           <topics publish="ALLOW">
+            <topic>/diagnostics</topic>
             <topic>/master/controller_state</topic>
             <topic>/master/effort_controller/commands</topic>
             <topic>/parameter_events</topic>
@@ -193,6 +194,7 @@
             <topic>/parameter_events</topic>
           </topics>
           <topics subscribe="ALLOW">
+            <topic>/diagnostics</topic>
             <topic>/master/controller_state</topic>
             <topic>/master/joint_states</topic>
             <topic>/master/operator_force</topic>
@@ -211,6 +213,7 @@
       <profiles>
         <profile ns="/" node="slave">
           <topics publish="ALLOW">
+            <topic>/diagnostics</topic>
             <topic>/parameter_events</topic>
             <topic>/rosout</topic>
             <topic>/slave/controller_state</topic>

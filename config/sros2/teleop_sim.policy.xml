@@ -83,6 +83,7 @@
       <profiles>
         <profile ns="/" node="master">
           <topics publish="ALLOW">
+            <topic>/diagnostics</topic>
             <topic>/master/controller_state</topic>
             <topic>/master/joint_states</topic>
             <topic>/parameter_events</topic>
@@ -154,6 +155,7 @@
             <topic>/parameter_events</topic>
           </topics>
           <topics subscribe="ALLOW">
+            <topic>/diagnostics</topic>
             <topic>/master/controller_state</topic>
             <topic>/master/joint_states</topic>
             <topic>/master/operator_force</topic>
@@ -172,6 +174,7 @@
       <profiles>
         <profile ns="/" node="slave">
           <topics publish="ALLOW">
+            <topic>/diagnostics</topic>
             <topic>/parameter_events</topic>
             <topic>/rosout</topic>
             <topic>/slave/controller_state</topic>

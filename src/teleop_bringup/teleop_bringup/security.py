@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from xml.sax.saxutils import escape
 
 from teleop_core.config import Side
+from teleop_core.topics import DIAGNOSTICS_TOPIC
 from teleop_runtime.node_schema import (
     ARM_MODES,
     ArmSimParams,
@@ -97,8 +98,11 @@ def _role_access(node: str, role: str, arm: str, params: type,
                  side: Side | None) -> list[NodeAccess]:
     topics = _topics(params, side)
     pub, own, inbox = _DIRECTIONS[(role, arm if role in ('side', 'arm_sim') else 'sim')]
-    return _with_inbox(node, *([topics[k] for k in group if k in topics]
-                               for group in (pub, inbox, own)))
+    publish = [topics[k] for k in pub if k in topics]
+    if role == 'side':
+        publish.append('/' + DIAGNOSTICS_TOPIC)  # the side's health (teleop_runtime.diagnostics)
+    return _with_inbox(node, publish, *([topics[k] for k in group if k in topics]
+                                        for group in (inbox, own)))
 
 
 def _recorded() -> list[str]:

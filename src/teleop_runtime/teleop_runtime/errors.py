@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+# A simulated arm whose state stopped being finite (raised by the steppers): the node ends
+# with exit code 4 (runner.EXIT_DIVERGED).
+from teleop_core.errors import ArmDivergedError
+
 __all__ = ['ArmDivergedError', 'DdsProfileError', 'LaunchError', 'NodeConfigError']
 
 
@@ -16,10 +20,3 @@ class LaunchError(RuntimeError):
 class DdsProfileError(ValueError):
     """The Fast DDS profile file is missing or not a Fast DDS XML profile."""
 
-
-class ArmDivergedError(ArithmeticError):
-    """A simulated arm's state stopped being finite: the node ends (exit code 4, EXIT_DIVERGED).
-
-    The node-side stand-in for the steppers' ``teleop_core`` error of the same name, which
-    replaces it when the branches meet.
-    """

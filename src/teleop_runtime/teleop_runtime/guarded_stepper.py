@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from teleop_core.controller import O_TAU, S_QD, side_control
+from teleop_core.controller import O_FAULT, O_TAU, S_QD, side_control
 from teleop_core.stepper import SideStepper
 from teleop_runtime.errors import ArmDivergedError
 from teleop_runtime.side_mode import Mode, ModeSupervisor, Watchdog
@@ -69,7 +69,9 @@ class GuardedStepper:
         before = st.state.copy()
         st.advance(n)
         tau = st.out[O_TAU:O_TAU + 2]
-        if np.isfinite(tau).all() and np.isfinite(st.state).all():
+        # The kernel commands zero torque and raises O_FAULT on a non-finite intermediate.
+        if (np.isfinite(tau).all() and np.isfinite(st.state).all()
+                and st.out[O_FAULT] == 0.0):
             self.supervisor.applied((float(tau[0]), float(tau[1])))
             return
         # Roll the chunk back: nothing non-finite may be applied, even inside the kernel.
@@ -89,7 +91,8 @@ class GuardedStepper:
         ctrl = None
         if sup.runs_controller:
             side_control(st.controller.vector, st.controller.centers, s, t, self._h, out)
-            ctrl = (float(out[O_TAU]), float(out[O_TAU + 1]))
+            ctrl = ((float(out[O_TAU]), float(out[O_TAU + 1])) if out[O_FAULT] == 0.0
+                    else (float('nan'), float('nan')))  # the supervisor's fault entry
         tau = sup.torque(t_ns, (float(s[S_QD]), float(s[S_QD + 1])), ctrl)
         if sup.mode is not mode:
             self._on_change(sup.mode, t_ns)

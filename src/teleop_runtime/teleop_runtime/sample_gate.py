@@ -3,10 +3,10 @@
 A refused sample never reaches a control or adaptive law. The checks are of two kinds:
 
 * the values (:class:`SampleChecker`): the shape, finiteness and the ``safety.*`` bounds of a joint
-  state or an operator force; :class:`BoundsChecker` is the node's stand-in for
-  ``teleop_core.plausibility`` (same reasons), which replaces it when the two branches meet;
-* the stamp against the receiver's clock (:func:`stamp_reason`): a sender's clock is never trusted
-  for a schedule, so a stamp too far ahead, or older than the staleness limit, is refused.
+  state or an operator force; :class:`BoundsChecker` applies ``teleop_core.plausibility``;
+* the stamp against the receiver's clock (:func:`stamp_reason`, ``teleop_core.plausibility``'s
+  stamp check): a sender's clock is never trusted for a schedule, so a stamp too far ahead, or
+  older than the staleness limit, is refused.
 
 :class:`Refusals` counts each refusal per reason, for the statistics and the diagnostics.
 This module does not import rclpy.
@@ -14,11 +14,11 @@ This module does not import rclpy.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Protocol
 
 from teleop_core.config import SafetyParams
+from teleop_core.plausibility import Reason, check_force, check_stamp, check_state
 
 __all__ = [
     'REASONS',
@@ -28,8 +28,7 @@ __all__ = [
     'stamp_reason',
 ]
 
-REASONS = ('shape', 'non_finite', 'position', 'velocity', 'force', 'future', 'stale',
-           'not_monotonic', 'malformed', 'queue_full')
+REASONS = (*(r.value for r in Reason), 'malformed', 'queue_full')
 """Why a sample is refused: the plausibility reasons, plus ``malformed`` (bytes that do not
 decode) and ``queue_full`` (a channel line at its bound)."""
 
@@ -45,33 +44,20 @@ class SampleChecker(Protocol):
 
 
 class BoundsChecker:
-    """:class:`SampleChecker` of the ``safety.*`` bounds (position window, velocity, force)."""
+    """:class:`SampleChecker` of the ``safety.*`` bounds (``teleop_core.plausibility``)."""
 
     def __init__(self, safety: SafetyParams):
-        self._lo = safety.position_min
-        self._hi = safety.position_max
-        self._vmax = safety.velocity_limit
-        self._fmax = safety.force_limit
+        self._safety = safety
 
     def check_state(self, q: Sequence[float], qd: Sequence[float]) -> str | None:
         """``shape``, ``non_finite``, ``position`` or ``velocity``; None when plausible."""
-        if len(q) != 2 or len(qd) != 2:
-            return 'shape'
-        if not all(math.isfinite(v) for v in (*q, *qd)):
-            return 'non_finite'
-        if any(not lo <= v <= hi for v, lo, hi in zip(q, self._lo, self._hi, strict=True)):
-            return 'position'
-        if any(abs(v) > self._vmax for v in qd):
-            return 'velocity'
-        return None
+        reason = check_state(self._safety, q, qd)
+        return None if reason is None else reason.value
 
     def check_force(self, fx: float, fy: float) -> str | None:
         """``non_finite`` or ``force`` (the magnitude above ``safety.force_limit``)."""
-        if not (math.isfinite(fx) and math.isfinite(fy)):
-            return 'non_finite'
-        if math.hypot(fx, fy) > self._fmax:
-            return 'force'
-        return None
+        reason = check_force(self._safety, (fx, fy))
+        return None if reason is None else reason.value
 
 
 def stamp_reason(stamp_ns: int, now_ns: int, future_ns: int, max_age_ns: int | None
@@ -81,11 +67,9 @@ def stamp_reason(stamp_ns: int, now_ns: int, future_ns: int, max_age_ns: int | N
     ``future``: more than ``future_ns`` after ``now_ns``; ``stale``: more than ``max_age_ns``
     before it (None: no age limit).
     """
-    if stamp_ns - now_ns > future_ns:
-        return 'future'
-    if max_age_ns is not None and now_ns - stamp_ns > max_age_ns:
-        return 'stale'
-    return None
+    reason = check_stamp(stamp_ns, now_ns, future_tolerance=future_ns * 1e-9,
+                         max_age=None if max_age_ns is None else max_age_ns * 1e-9)
+    return None if reason is None else reason.value
 
 
 class Refusals:

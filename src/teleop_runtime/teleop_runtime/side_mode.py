@@ -10,8 +10,8 @@
   trusted any more; the hold law alone runs for the rest of the run.
 
 Every torque that leaves :meth:`ModeSupervisor.torque` is finite and within the torque limit (a
-convex combination of two such torques). The hold law is a seam: :func:`damping_hold` here,
-``teleop_core.hold`` when the branches meet. This module does not import rclpy.
+convex combination of two such torques). The hold law is ``teleop_core.hold.hold_torque``. This
+module does not import rclpy.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 from enum import IntEnum
 
 from teleop_core.config import SafetyParams
+from teleop_core.hold import hold_torque
 
 __all__ = ['HoldLaw', 'Mode', 'ModeSupervisor', 'Watchdog', 'damping_hold']
 
@@ -37,13 +38,10 @@ class Mode(IntEnum):
 
 
 def damping_hold(damping: float, limit: float) -> HoldLaw:
-    """Hold law ``tau = -damping qd``, clipped to ``limit`` per joint (zero if qd is not finite)."""
+    """The hold law of ``teleop_core.hold`` (``-damping qd`` clipped; 0 for a non-finite qd)."""
     def law(qd: Sequence[float]) -> tuple[float, float]:
-        out = []
-        for v in qd[:2]:
-            tau = -damping * v if math.isfinite(v) else 0.0
-            out.append(min(limit, max(-limit, tau)))
-        return out[0], out[1]
+        tau = hold_torque(qd[:2], damping, limit)
+        return float(tau[0]), float(tau[1])
     return law
 
 
