@@ -7,6 +7,7 @@ each way a run ends.
 from __future__ import annotations
 
 import os
+import signal
 from pathlib import Path
 
 import pytest
@@ -153,11 +154,12 @@ def test_failed_start_up_gives_exit_3(monkeypatch: pytest.MonkeyPatch, tmp_path:
     assert main(['--config', str(CONFIG)]) == EXIT_DIED
 
 
-def test_interrupted_run_gives_exit_4_and_no_report(monkeypatch: pytest.MonkeyPatch,
+def test_interrupted_run_gives_exit_130_and_no_report(monkeypatch: pytest.MonkeyPatch,
                                                     tmp_path: Path,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
-    _ended(monkeypatch, tmp_path, RunOutcome(start_ns=1, interrupted=True), {'master': 0})
-    assert main(['--config', str(CONFIG)]) == EXIT_STOP
+    _ended(monkeypatch, tmp_path, RunOutcome(start_ns=1, stopped_by=signal.SIGINT),
+           {'master': 0})
+    assert main(['--config', str(CONFIG)]) == 128 + signal.SIGINT
     assert 'metrics' not in capsys.readouterr().out
 
 

@@ -9,6 +9,8 @@ arguments are parsed, so ``--help`` and usage errors answer at once.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -16,8 +18,8 @@ from teleop_bringup.dds_env import DEFAULT_TRANSPORT, TRANSPORTS
 from teleop_bringup.dds_profile import PROFILE_ENV
 from teleop_core.schema import GAIN_PRESETS
 
-__all__ = ['DIAGNOSTIC_DEFAULTS', 'EXIT_CONFIG', 'EXIT_DIED', 'EXIT_REFUSED', 'EXIT_STOP',
-           'build_parser', 'main', 'parse_args']
+__all__ = ['DIAGNOSTIC_DEFAULTS', 'EXIT_CONFIG', 'EXIT_DIED', 'EXIT_REFUSED', 'EXIT_SIGNAL',
+           'EXIT_STOP', 'build_parser', 'main', 'parse_args']
 
 EXIT_REFUSED = 1
 """The LMI gate did not certify the delays (and ``--force`` was not given)."""
@@ -26,7 +28,10 @@ EXIT_CONFIG = 2
 EXIT_DIED = 3
 """A node died, or the start-up failed; the other nodes were stopped."""
 EXIT_STOP = 4
-"""Interrupted, a node exited with an error at the stop, or the bag gave no metrics."""
+"""A node exited with an error at the stop, or the bag gave no metrics."""
+EXIT_SIGNAL = 128
+"""Stopped by a signal: 128 + its number (130 SIGINT, 143 SIGTERM, 129 SIGHUP), every node
+stopped and the bag closed."""
 
 ARM_MODES = ('sim', 'driver')
 """``teleop_runtime.node_schema.ARM_MODES``, written out because that module loads numpy (a test
@@ -113,6 +118,20 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``teleop-launch``; returns the exit code."""
     args = parse_args(argv)
+    from teleop_bringup import stop_signals
+    from teleop_bringup.supervise import stop_launched
+
+    stop_signals.install()
+    try:
+        return _checked_launch(args)
+    except KeyboardInterrupt as exc:
+        return _stopped(getattr(exc, 'signum', signal.SIGINT))
+    finally:
+        stop_launched()  # a no-op unless a signal broke in between two steps
+
+
+def _checked_launch(args: argparse.Namespace) -> int:
+    """:func:`_launch` with its errors turned into exit codes."""
     # Imported after parsing: a run loads rclpy, numba and cvxpy, --help loads none of them.
     from teleop_bringup.errors import NoMetricsError, NotCertifiedError, OutputExistsError
     from teleop_core.bag import BagError
@@ -133,9 +152,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (BagError, NoMetricsError) as exc:
         print(f'teleop-launch: {exc}', file=sys.stderr)
         return EXIT_STOP
-    except KeyboardInterrupt:
-        print('teleop-launch: interrupted, stopping the nodes', file=sys.stderr)
-        return EXIT_STOP
+
+
+def _stopped(signum: int) -> int:
+    """Exit code of a run ended by ``signum``, said in one line."""
+    with contextlib.suppress(OSError):  # after SIGHUP the terminal may be gone
+        print(f'teleop-launch: stopped by {signal.Signals(signum).name}', file=sys.stderr,
+              flush=True)
+    return EXIT_SIGNAL + signum
 
 
 def _launch(args: argparse.Namespace) -> int:
@@ -148,8 +172,8 @@ def _launch(args: argparse.Namespace) -> int:
     failed = steps.failed_nodes(started, outcome)
     if outcome.died is not None or outcome.failure is not None:
         return EXIT_DIED
-    if outcome.interrupted:
-        return EXIT_STOP
+    if outcome.stopped_by is not None:
+        return _stopped(outcome.stopped_by)
     steps.report(prepared, started, outcome)
     if failed:
         return EXIT_STOP

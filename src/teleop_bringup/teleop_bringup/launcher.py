@@ -15,7 +15,10 @@
    localhost, all sharing one scenario start time set after discovery.
 4. It runs for the duration, then stops the nodes in order (operator, sides, arms, channel,
    recorder) with SIGINT, escalating to SIGTERM and SIGKILL of the process group. If a node
-   dies, the rest are stopped and the exit code is 3, naming the node.
+   dies, the rest are stopped and the exit code is 3, naming the node. SIGINT, SIGTERM or
+   SIGHUP stop the run the same way (exit 128 + the signal); a repeated one kills the nodes
+   still running at once, but the recorder is always stopped last and cleanly, so the bag is
+   closed (:mod:`teleop_bringup.stop_signals`).
 5. It prints the run's metrics (``teleop_core.report.scan_bag`` on the recorded joint_states)
    and the link statistics of every node, and stores them as ``teleop_run.json`` next to the
    bag.

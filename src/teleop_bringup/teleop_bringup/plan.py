@@ -18,10 +18,14 @@ from teleop_core.schema import ParamValue
 from teleop_runtime.node_schema import ARM_MODES, START_UNSET
 from teleop_runtime.runner import RT_PRIORITY_ENV
 
-__all__ = ['PlanError', 'PlanOptions', 'PlannedNode', 'node_plan', 'ros_args', 'stop_order']
+__all__ = ['RECORDER', 'PlanError', 'PlanOptions', 'PlannedNode', 'node_plan', 'ros_args',
+           'stop_order']
 
 
 _T = TypeVar('_T')
+
+RECORDER = 'recorder'
+"""Name of the recorder node: started first, stopped last."""
 
 
 class PlanError(ValueError):
@@ -58,7 +62,7 @@ class _Role:
 
 
 _ROLES = (  # start order: the recorder first, so that it sees every topic from its start
-    _Role('recorder', 'teleop_recorder', 'recorder', 'teleop_recorder.recorder'),
+    _Role(RECORDER, 'teleop_recorder', 'recorder', 'teleop_recorder.recorder'),
     _Role('channel', 'teleop_channel', 'channel', 'teleop_channel.channel_node', timed=False),
     _Role('master_arm', 'teleop_master', 'arm_sim', 'teleop_master.arm_sim', driver_only=True),
     _Role('slave_arm', 'teleop_slave', 'arm_sim', 'teleop_slave.arm_sim', driver_only=True),
@@ -117,7 +121,7 @@ def _parameters(role: _Role, options: PlanOptions) -> dict[str, ParamValue]:
     out.update(options.overrides)
     if role.timed:
         out['start_time_ns'] = options.start_time_ns
-    if role.name == 'recorder':
+    if role.name == RECORDER:
         out['bag'] = options.bag
         # An empty list has no parameter type: [''] is the recorder's "nothing".
         out['custom_data'] = list(options.custom_data) or ['']

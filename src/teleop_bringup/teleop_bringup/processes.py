@@ -12,7 +12,8 @@ import contextlib
 import os
 import signal
 import subprocess
-from collections.abc import Mapping, Sequence
+import time
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 __all__ = ['NodeProcess']
@@ -81,12 +82,13 @@ class NodeProcess:
             return None
         return self.returncode
 
-    def stop(self, first: int = signal.SIGINT, grace: float = 5.0,
-             escalate: float = 3.0) -> int:
+    def stop(self, first: int = signal.SIGINT, grace: float = 5.0, escalate: float = 3.0,
+             hurry: Callable[[], bool] | None = None) -> int:
         """Send ``first``, then SIGTERM, then SIGKILL to the group until it ends.
 
         :param grace: seconds it gets to end after ``first``.
         :param escalate: seconds it gets after each further signal.
+        :param hurry: when it turns true (the user insists), SIGKILL at once.
         :returns: its exit code (0 when it was never started). :attr:`forced` tells whether it
             needed more than ``first``.
         """
@@ -94,16 +96,30 @@ class NodeProcess:
             return 0
         steps = [(first, grace)] + [(s, escalate) for s in (signal.SIGTERM, signal.SIGKILL)
                                     if s != first]
-        for i, (sig, wait) in enumerate(steps):
+        for i, (planned, wait) in enumerate(steps):
             if self.poll() is not None:
                 break
-            self.forced = i > 0
+            sig = signal.SIGKILL if hurry is not None and hurry() else planned
+            self.forced = i > 0 or sig != first
             self.send(sig)
-            self.wait(wait)
+            if sig == signal.SIGKILL or self._wait_unless(wait, hurry):
+                break
         code = self.popen.wait()
         self.send(signal.SIGKILL)  # whatever is left in the group (a node never forks)
         self.returncode = code
         return code
+
+    def _wait_unless(self, timeout: float, hurry: Callable[[], bool] | None) -> bool:
+        """Wait up to ``timeout`` s for the end; False early when ``hurry`` turns true."""
+        if hurry is None:
+            return self.wait(timeout) is not None
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.wait(min(0.05, max(0.0, deadline - time.monotonic()))) is not None:
+                return True
+            if hurry():
+                return False
+        return False
 
     def kill(self, timeout: float = 5.0) -> int | None:
         """SIGKILL to the group at once and wait for it; the exit code, None if still there."""

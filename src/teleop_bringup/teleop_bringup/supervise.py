@@ -8,6 +8,8 @@ scenario to end or for a node to die, and stops the nodes in order.
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
 import time
 from collections.abc import Collection, Iterable, Mapping, Sequence
@@ -19,16 +21,18 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import try_shutdown
 
-from teleop_bringup.plan import stop_order
+from teleop_bringup import stop_signals
+from teleop_bringup.plan import RECORDER, stop_order
 from teleop_bringup.processes import NodeProcess
 from teleop_core.stalls import StallMonitor
 from teleop_core.topics import RUN_TOPICS
 from teleop_runtime.errors import LaunchError
 
-__all__ = ['RECORDER_INBOX', 'RunOutcome', 'discover_and_start', 'start_nodes', 'stop_nodes',
-           'supervise', 'wait_for_end']
+__all__ = ['RECORDER_INBOX', 'RunOutcome', 'discover_and_start', 'start_nodes', 'stop_launched',
+           'stop_nodes', 'supervise', 'wait_for_end']
 
 RECORDER_INBOX = 'recorder_inbox'
 """Graph name of the node that holds the recorder's subscriptions (teleop_runtime.inbox)."""
@@ -46,14 +50,24 @@ class RunOutcome:
     """The node that died while the scenario ran."""
     failure: str | None = None
     """Why the start-up failed (a node died, was not discovered or refused the start time)."""
-    interrupted: bool = False
-    """The user interrupted the run (Ctrl-C)."""
+    stopped_by: int | None = None
+    """The stop signal that interrupted the run (SIGINT, SIGTERM or SIGHUP)."""
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether a stop signal interrupted the run."""
+        return self.stopped_by is not None
+
+
+_launched: list[NodeProcess] = []
+"""Every process :func:`start_nodes` started, so that :func:`stop_launched` finds them all."""
 
 
 def start_nodes(procs: Sequence[NodeProcess], envs: Mapping[str, Mapping[str, str]]) -> None:
     """Start ``procs`` in order, each with ``envs[name]``; on any failure stop those started."""
     try:
         for proc in procs:
+            _launched.append(proc)
             proc.start(envs[proc.name])
             print(f'  started {proc.name} (pid {proc.pid})', flush=True)
     except BaseException:
@@ -62,10 +76,21 @@ def start_nodes(procs: Sequence[NodeProcess], envs: Mapping[str, Mapping[str, st
 
 
 def stop_nodes(procs: Sequence[NodeProcess]) -> None:
-    """Stop the started ones in stop order (:func:`teleop_bringup.plan.stop_order`)."""
-    for proc in stop_order(procs):
-        if proc.started:
-            proc.stop()
+    """Stop the started ones in stop order (:func:`teleop_bringup.plan.stop_order`).
+
+    A stop signal cannot break it off (:func:`teleop_bringup.stop_signals.stopping`); a repeated
+    one kills the nodes still running, except the recorder, which is always given the time to
+    close the bag.
+    """
+    with stop_signals.stopping():
+        for proc in stop_order(procs):
+            if proc.started:
+                proc.stop(hurry=None if proc.name == RECORDER else stop_signals.hurried)
+
+
+def stop_launched() -> None:
+    """Stop whatever :func:`start_nodes` started and is still running (the last safety net)."""
+    stop_nodes([p for p in _launched if p.running()])
 
 
 def supervise(procs: Sequence[NodeProcess], timed: Collection[str], *, domain_id: int,
@@ -86,9 +111,11 @@ def supervise(procs: Sequence[NodeProcess], timed: Collection[str], *, domain_id
     except LaunchError as exc:
         print(f'teleop-launch: {exc}', file=sys.stderr)
         outcome.failure = str(exc)
-    except KeyboardInterrupt:
-        print('teleop-launch: interrupted, stopping the nodes', file=sys.stderr)
-        outcome.interrupted = True
+    except KeyboardInterrupt as exc:
+        outcome.stopped_by = getattr(exc, 'signum', signal.SIGINT)
+        with contextlib.suppress(OSError):  # after SIGHUP the terminal may be gone
+            print(f'teleop-launch: {signal.Signals(outcome.stopped_by).name}: stopping the '
+                  'nodes', file=sys.stderr, flush=True)
     finally:
         if monitor is not None:
             monitor.stop()
@@ -115,7 +142,8 @@ def discover_and_start(procs: Sequence[NodeProcess], timed: Collection[str], dom
     :raises LaunchError: a node died, was not discovered in time, or refused the start time.
     """
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain_id)
+    # No rclpy signal handlers: the launcher's own (teleop_bringup.stop_signals) stop the run.
+    rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
     try:
         probe = rclpy.create_node('teleop_launch_probe', context=ctx,
                                   start_parameter_services=False, enable_rosout=False)
