@@ -42,6 +42,18 @@ class _Node:
     parameters: list[Any] = field(default_factory=list)
     additional_env: dict[str, str] = field(default_factory=dict)
     output: str = 'log'
+    on_exit: Any = None
+
+
+@dataclass
+class _Shutdown:
+    reason: str = ''
+
+
+@dataclass
+class _Timer:
+    period: float
+    actions: list[Any]
 
 
 @dataclass
@@ -75,6 +87,7 @@ def launch_file(monkeypatch: pytest.MonkeyPatch) -> types.ModuleType:
     stubs = {
         'launch': {'LaunchDescription': list},
         'launch.actions': {'DeclareLaunchArgument': _Arg, 'OpaqueFunction': _Opaque,
+                           'Shutdown': _Shutdown, 'TimerAction': _Timer,
                            'UnsetEnvironmentVariable': _Unset},
         'launch.substitutions': {'LaunchConfiguration': _Config},
         'launch_ros': {},
@@ -241,3 +254,20 @@ def test_unknown_transport_stops_the_launch(launch_file: types.ModuleType,
                                             monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(ValueError, match="transport 'DEFAULT' is not one of"):
         _nodes(launch_file, monkeypatch, transport='DEFAULT')
+
+
+def test_launch_shuts_down_when_a_node_exits_or_the_scenario_ends(
+        launch_file: types.ModuleType, monkeypatch: pytest.MonkeyPatch) -> None:
+    """No node runs on alone: any exit shuts everything down, and so does the scenario end."""
+    entities = _entities(launch_file, monkeypatch, startup='5.0', duration='12.5')
+    nodes = [e for e in entities if isinstance(e, _Node)]
+    assert len(nodes) == 5
+    for node in nodes:
+        assert isinstance(node.on_exit, _Shutdown), node.name
+        assert node.name in node.on_exit.reason
+    (timer,) = [e for e in entities if isinstance(e, _Timer)]
+    assert [type(a) for a in timer.actions] == [_Shutdown]
+    # After the scenario end (startup + duration), but not much later.
+    assert 5.0 + 12.5 < timer.period <= 5.0 + 12.5 + 2.0
+    values = {k: v for p in nodes[0].parameters[1:] for k, v in p.items()}
+    assert values['scenario.duration'] == 12.5  # the nodes run the same length

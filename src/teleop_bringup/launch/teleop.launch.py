@@ -11,6 +11,10 @@ The nodes, their parameters and their environment come from
 uncertified delays stop the launch unless ``force:=true``. Without the launcher's
 after-discovery handshake, every timed node gets the same ``start_time_ns`` = launch time +
 ``startup`` seconds.
+
+The launch is all or nothing, as ``teleop-launch`` is: when any node exits (it died, or was
+killed) the whole launch shuts down, and so it does when the scenario has ended (startup +
+duration + ``_END_MARGIN``), so that no side runs on with a dead peer or a dead channel.
 """
 
 from __future__ import annotations
@@ -20,7 +24,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from launch.actions import DeclareLaunchArgument, OpaqueFunction, UnsetEnvironmentVariable
+from launch.actions import (
+    DeclareLaunchArgument,
+    OpaqueFunction,
+    Shutdown,
+    TimerAction,
+    UnsetEnvironmentVariable,
+)
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -33,15 +43,18 @@ from teleop_bringup.plan import PlanOptions, node_plan
 from teleop_core.config import load_config
 
 _DEFAULT_CONFIG = str(Path(__file__).resolve().parent.parent / 'config' / 'teleop.yaml')
-_ARGS = ('config', 'gains', 'arm', 'bag', 'force', 'startup', 'realtime_priority', 'transport',
-         'dds_profile')
+_ARGS = ('config', 'gains', 'duration', 'arm', 'bag', 'force', 'startup', 'realtime_priority',
+         'transport', 'dds_profile')
+_END_MARGIN = 1.0
+"""s after the scenario end before the shutdown: the last samples reach the bag."""
 
 
 def _nodes(context: Any) -> list[Any]:
     """Certify the delays, then describe every node process (after the variables to unset)."""
     arg = {name: LaunchConfiguration(name).perform(context) for name in _ARGS}
     gains = arg['gains'] or None
-    config = load_config(arg['config'], gains=gains)
+    duration = float(arg['duration']) if arg['duration'] else None
+    config = load_config(arg['config'], gains=gains, duration=duration)
     gate = certify_config(config)
     if not gate.certified and arg['force'].lower() not in ('1', 'true', 'yes'):
         raise NotCertifiedError(f'the configured delays are not certified: {gate.message} '
@@ -51,13 +64,17 @@ def _nodes(context: Any) -> list[Any]:
     plan = node_plan(PlanOptions(
         bag=arg['bag'], custom_data=run_custom_data(config, arg['config'], gate, profile,
                                                     'ros2 launch'),
-        arm=arg['arm'], gains=gains,
+        arm=arg['arm'], gains=gains, duration=duration,
         start_time_ns=time.time_ns() + round(float(arg['startup']) * 1e9),
         realtime_priority=int(arg['realtime_priority']), env=dds.values))
     unset: list[Any] = [UnsetEnvironmentVariable(name) for name in dds.unset]
-    return unset + [Node(package=n.package, executable=n.executable, name=n.name,
-                         parameters=[arg['config'], n.parameters], additional_env=n.env,
-                         output='screen') for n in plan]
+    nodes = [Node(package=n.package, executable=n.executable, name=n.name,
+                  parameters=[arg['config'], n.parameters], additional_env=n.env,
+                  output='screen', on_exit=Shutdown(reason=f"node '{n.name}' exited"))
+             for n in plan]
+    end = TimerAction(period=float(arg['startup']) + config.duration + _END_MARGIN,
+                      actions=[Shutdown(reason='the scenario has ended')])
+    return [*unset, *nodes, end]
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -67,6 +84,8 @@ def generate_launch_description() -> LaunchDescription:
                               description='ROS 2 parameter file of the scenario'),
         DeclareLaunchArgument('gains', default_value='',
                               description="gain preset (low | baseline | high); '' = the file's"),
+        DeclareLaunchArgument('duration', default_value='',
+                              description="run length, s; '' = the file's scenario.duration"),
         DeclareLaunchArgument('arm', default_value='sim', description='sim | driver'),
         DeclareLaunchArgument('bag', default_value='teleop_bag',
                               description='directory of the new bag (must not exist)'),
