@@ -141,7 +141,7 @@ def _checked_launch(args: argparse.Namespace) -> int:
     try:
         return _launch(args)
     except ConfigError as exc:
-        print(f'teleop-launch: configuration error: {exc}', file=sys.stderr)
+        print(f'teleop-launch: configuration error: {_one_line(exc)}', file=sys.stderr)
         return EXIT_CONFIG
     except (DdsProfileError, OutputExistsError) as exc:
         print(f'teleop-launch: {exc}', file=sys.stderr)
@@ -152,6 +152,11 @@ def _checked_launch(args: argparse.Namespace) -> int:
     except (BagError, NoMetricsError) as exc:
         print(f'teleop-launch: {exc}', file=sys.stderr)
         return EXIT_STOP
+
+
+def _one_line(exc: Exception) -> str:
+    """The message of ``exc`` on one line (a YAML parser's message spans several)."""
+    return ' '.join(part.strip() for part in str(exc).splitlines() if part.strip())
 
 
 def _stopped(signum: int) -> int:

@@ -23,6 +23,7 @@ from teleop_bringup.dds_env import DdsEnvironment, dds_environment, launcher_env
 from teleop_bringup.dds_profile import resolve_dds_profile
 from teleop_bringup.errors import NotCertifiedError, OutputExistsError
 from teleop_bringup.gate import Gate, certify_config, forced_warning, run_custom_data
+from teleop_bringup.node_sections import check_node_sections
 from teleop_bringup.plan import PlannedNode, PlanOptions, node_plan, ros_args
 from teleop_bringup.processes import NodeProcess
 from teleop_bringup.run_report import (
@@ -37,6 +38,7 @@ from teleop_bringup.run_report import (
 from teleop_bringup.supervise import RunOutcome, start_nodes, supervise
 from teleop_bringup.workspace import package_dirs
 from teleop_core.config import TeleopConfig, load_config, parse_override
+from teleop_core.errors import ConfigError
 from teleop_core.stalls import StallMonitor
 from teleop_core.stepper import warm_kernels
 
@@ -45,6 +47,10 @@ __all__ = ['Prepared', 'Started', 'clean_up', 'failed_nodes', 'launcher_plan', '
 
 SOURCE = 'teleop-launch'
 """What the bag's custom_data names as the tool that started the run."""
+MAX_DURATION = 24 * 3600.0
+"""Longest run ``teleop-launch`` starts, s. The node statistics keep their first 2^19 events
+(about 8.7 min at 1 kHz) and the bag grows by about a megabyte a second: a day is far beyond
+any experiment here, and a typo such as 1e6 is refused before anything starts."""
 
 
 @dataclass(frozen=True)
@@ -82,14 +88,18 @@ def prepare(args: argparse.Namespace) -> Prepared:
 
     Prints the gate's verdict (and the warning of a forced run).
 
-    :raises ConfigError: a configuration value is bad, or the loop has no equilibrium.
+    :raises ConfigError: a configuration value is bad (in ``/**`` or in a node's own section),
+        the duration is out of range, or the loop has no equilibrium.
     :raises DdsProfileError: the DDS profile is missing or not a Fast DDS profile.
     :raises NotCertifiedError: the delays are not certified and ``--force`` was not given.
     :raises OutputExistsError: the bag directory exists already.
     """
+    _check_duration(args.duration)
     overrides = dict(parse_override(t) for t in args.set or [])
     config = load_config(args.config, gains=args.gains, duration=args.duration,
                          overrides=overrides)
+    _check_duration(config.duration)
+    check_node_sections(args.config)
     profile, why = resolve_dds_profile(args.dds_profile, args.config, os.environ)
     gate = certify_config(config)
     print(f'LMI gate: {gate.verdict}')
@@ -103,6 +113,14 @@ def prepare(args: argparse.Namespace) -> Prepared:
         raise OutputExistsError(f'bag directory {bag} exists already, not overwriting')
     return Prepared(args, config, profile, why, gate, bag,
                     run_custom_data(config, args.config, gate, profile, SOURCE), overrides)
+
+
+def _check_duration(duration: float | None) -> None:
+    """:raises ConfigError: ``duration`` is given and not in (0, :data:`MAX_DURATION`]."""
+    if duration is not None and not 0.0 < duration <= MAX_DURATION:
+        raise ConfigError(f"parameter 'scenario.duration' (--duration) = {duration:g} s is out "
+                          f'of range: a run of teleop-launch must be > 0 and <= '
+                          f'{MAX_DURATION:g} s ({MAX_DURATION / 3600:g} h)')
 
 
 def start(prep: Prepared) -> Started:
