@@ -34,8 +34,8 @@ from teleop_core.topics import (
 if TYPE_CHECKING:  # the simulator loads numba; reading and writing bags does not need it
     from teleop_core.sim import SideLog, SimResult
 
-__all__ = ['BagError', 'BagInfo', 'BagReadError', 'BagReader', 'McapScan', 'TopicSummary',
-           'bag_qos', 'new_bag_path', 'stamp_ns', 'write_sim_bag']
+__all__ = ['RUN_METADATA', 'BagError', 'BagInfo', 'BagReadError', 'BagReader', 'McapScan',
+           'TopicSummary', 'bag_qos', 'new_bag_path', 'stamp_ns', 'write_sim_bag']
 
 
 class BagError(TeleopError):
@@ -204,8 +204,12 @@ class BagInfo:
                 'topics': [t.__dict__ for t in self.topics], 'custom': dict(self.custom)}
 
 
+RUN_METADATA = 'teleop_run'
+"""Name of the MCAP metadata records that hold the run's custom_data entries from the start
+(:mod:`teleop_core.crash_safe_bag`)."""
+
 _MCAP_MAGIC = b'\x89MCAP0\r\n'
-_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x03, 0x04, 0x05, 0x06
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK, _OP_METADATA = 0x03, 0x04, 0x05, 0x06, 0x0C
 
 
 class McapScan:
@@ -221,6 +225,10 @@ class McapScan:
         self.path = path
         self.schemas: dict[int, str] = {}
         self.channels: dict[int, tuple[str, str]] = {}  # id -> (topic, msgtype)
+        self.channel_qos: dict[int, str] = {}
+        """id -> the channel's ``offered_qos_profiles`` (rosbag2's YAML text)."""
+        self.metadata: dict[str, dict[str, str]] = {}
+        """Metadata records met so far: name -> entries (a later one of a name adds to it)."""
         self.stopped: str | None = None
 
     @staticmethod
@@ -229,6 +237,18 @@ class McapScan:
         if pos + 4 + n > len(buf):
             raise ValueError('string runs past the end of its record')
         return buf[pos + 4:pos + 4 + n].decode('utf-8'), pos + 4 + n
+
+    @classmethod
+    def _map(cls, buf: bytes, pos: int) -> dict[str, str]:
+        """An MCAP ``Map<string, string>`` at ``pos``."""
+        end = pos + 4 + int.from_bytes(buf[pos:pos + 4], 'little')
+        if end > len(buf):
+            raise ValueError('map runs past the end of its record')
+        pos, out = pos + 4, {}
+        while pos < end:
+            key, pos = cls._string(buf, pos)
+            out[key], pos = cls._string(buf, pos)
+        return out
 
     def _records(self, buf: bytes, pos: int, where: str) -> Iterator[tuple[int, bytes]]:
         while pos < len(buf):
@@ -281,8 +301,13 @@ class McapScan:
                 self.schemas[sid] = name
             elif op == _OP_CHANNEL:
                 cid, sid = struct.unpack_from('<HH', body, 0)
-                topic, _ = self._string(body, 4)
+                topic, pos = self._string(body, 4)
+                _encoding, pos = self._string(body, pos)
                 self.channels[cid] = (topic, self.schemas.get(sid, ''))
+                self.channel_qos[cid] = self._map(body, pos).get('offered_qos_profiles', '')
+            elif op == _OP_METADATA:
+                name, pos = self._string(body, 0)
+                self.metadata.setdefault(name, {}).update(self._map(body, pos))
             elif op == _OP_MESSAGE:
                 cid, _seq, log_time = struct.unpack_from('<HIQ', body, 0)
                 if cid not in self.channels:
@@ -357,6 +382,7 @@ class BagReader:
 
         For a damaged bag the counts come from a pass over the readable messages.
         """
+        custom = self._custom()
         if self._reader is not None:
             r = self._reader
             counts = {name: (info.msgtype, int(info.msgcount)) for name, info in r.topics.items()}
@@ -369,12 +395,14 @@ class BagReader:
                 end = max(end, ns)
                 total += 1
                 counts[topic] = (msgtype, counts.get(topic, (msgtype, 0))[1] + 1)
+            # A killed recorder wrote no metadata.yaml, but the run's entries from the start.
+            custom = {**scan.metadata.get(RUN_METADATA, {}), **custom}
         span = (end - start) * 1e-9
         topics = tuple(TopicSummary(name, msgtype, n, n / span if span > 0 else None)
                        for name, (msgtype, n) in sorted(counts.items()))
         storage = 'mcap' if self.path.suffix == '.mcap' or any(
             p.suffix == '.mcap' for p in self.path.glob('*')) else 'sqlite3'
-        return BagInfo(str(self.path), storage, start, end, total, topics, self._custom())
+        return BagInfo(str(self.path), storage, start, end, total, topics, custom)
 
     def messages(self, topics: Sequence[str] | None = None) -> Iterator[tuple[str, int, Any]]:
         """Yield ``(topic, bag_time_ns, message)`` in bag order; topics without the leading '/'.

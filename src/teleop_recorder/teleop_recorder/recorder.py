@@ -27,6 +27,7 @@ from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from teleop_core import crash_safe_bag
 from teleop_core.bag import bag_qos
 from teleop_core.topics import CUSTOM_START_NS
 from teleop_runtime.errors import NodeConfigError
@@ -93,6 +94,8 @@ class RecorderNode(Node):
         self._start = StartTime(self, p.start_time_ns)
         self._inbox = Inbox(self, time.time_ns)
         self._taps = self._subscribe(p, classes)
+        crash_safe_bag.flush(self.writer)  # schemas and channels on disk before any message
+        self._start_recorded = False
         self._pending: deque[tuple[Connection, int, bytes]] = deque()
         self._wake = threading.Event()
         self._writing = True
@@ -103,13 +106,18 @@ class RecorderNode(Node):
 
     @staticmethod
     def _open_bag(p: RecorderParams) -> Writer:
-        """A new MCAP bag at ``p.bag`` with the ``custom_data`` entries, open for writing."""
+        """A new MCAP bag at ``p.bag`` with the ``custom_data`` entries, open for writing.
+
+        The entries are also in the MCAP file from its first bytes
+        (:func:`teleop_core.crash_safe_bag.write_run_metadata`), so that a killed recorder
+        loses neither the run configuration nor the gate's verdict.
+        """
         writer = Writer(p.bag, version=9, storage_plugin=StoragePlugin.MCAP)
-        for entry in p.custom_data:
-            if entry:
-                key, _, value = entry.partition('=')
-                writer.set_custom_data(key, value)
+        custom = dict(e.partition('=')[::2] for e in p.custom_data if e)
+        for key, value in custom.items():
+            writer.set_custom_data(key, value)
         writer.open()
+        crash_safe_bag.write_run_metadata(writer, custom)
         return writer
 
     def _subscribe(self, p: RecorderParams, classes: list[type]) -> list[tuple[Tap, Connection]]:
@@ -148,10 +156,21 @@ class RecorderNode(Node):
         # thread only).
         with contextlib.suppress(PermissionError):
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        flushed = time.monotonic()
         while self._writing or self._pending:
             self._wake.wait(0.05)
             self._wake.clear()
             self._write_pending()
+            if time.monotonic() - flushed >= crash_safe_bag.FLUSH_INTERVAL:
+                self._flush()
+                flushed = time.monotonic()
+
+    def _flush(self) -> None:
+        """Hand the bag to the OS (the start time too, once known): a SIGKILL loses less."""
+        if self._start.is_set and not self._start_recorded:
+            crash_safe_bag.write_run_metadata(self.writer, {CUSTOM_START_NS: str(self._start.ns)})
+            self._start_recorded = True
+        crash_safe_bag.flush(self.writer)
 
     def _write_pending(self) -> None:
         write = self.writer.write

@@ -7,6 +7,7 @@ Usage::
     teleop-report plot BAG --out DIR
     teleop-report compare BAG_A BAG_B [...] --out DIR [--json]
     teleop-report export BAG --csv DIR
+    teleop-report repair BAG
 
 Exit codes: 0 success; 2 bad input, including a bag that cannot be opened or that breaks off
 part-way (what was readable is still reported, then the error).
@@ -50,6 +51,9 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser('export', help='one CSV per topic with flattened fields')
     s.add_argument('bag')
     s.add_argument('--csv', required=True, metavar='DIR')
+    s = sub.add_parser('repair', help='rebuild a bag whose recorder was killed (no '
+                       'metadata.yaml): MCAP summary and metadata.yaml from its records')
+    s.add_argument('bag')
     return p
 
 
@@ -182,11 +186,21 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _repair(args: argparse.Namespace) -> int:
+    from teleop_core.crash_safe_bag import repair_bag
+    result = repair_bag(args.bag)
+    print(f'repaired {result.path}: {result.messages} messages on {result.topics} topics, '
+          f'{len(result.custom)} run configuration entries')
+    if result.damage:
+        print(f'  the original broke off: {result.damage} (what followed is lost)')
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``teleop-report`` console script."""
     args = _parser().parse_args(argv)
     handler = {'info': _info, 'metrics': _metrics, 'plot': _plot, 'compare': _compare,
-               'export': _export}[args.command]
+               'export': _export, 'repair': _repair}[args.command]
     try:
         return handler(args)
     except BagError as exc:
