@@ -41,3 +41,25 @@ def test_stop_signal_stops_every_node_and_closes_the_bag(
     assert (bag / 'metadata.yaml').exists(), out
     with Reader(bag) as reader:
         assert reader.message_count > 1000
+
+
+def test_killed_recorder_bag_is_rebuilt_by_the_launcher(tmp_path: Path, kernels: None) -> None:
+    """SIGKILL of the recorder mid-run: exit 3 naming it, and a bag rosbags opens all the same."""
+    domain, bag = 54, tmp_path / 'bag'
+    launcher = Proc('launcher', launcher_argv('--config', str(CONFIG), '--duration', '60',
+                                              '--bag', str(bag), '--domain-id', str(domain)),
+                    tmp_path / 'launcher.log')
+    with processes([launcher], domain):
+        launcher.wait_for_output('running for', 40.0)
+        time.sleep(3.0)
+        kids = children_of(launcher.pid)
+        (recorder,) = [k for k in kids if 'teleop_recorder.recorder' in cmdline(k)]
+        os.kill(recorder, signal.SIGKILL)
+        code = launcher.wait(40.0)
+        out = launcher.output()
+    assert code == 3, out
+    assert "node 'recorder' died" in out
+    assert 'rebuilt' in out
+    with Reader(bag) as reader:
+        assert reader.message_count > 1000
+        assert len(list(reader.messages())) == reader.message_count

@@ -84,3 +84,57 @@ def test_a_bad_recording_setup_is_refused_before_the_bag_exists(
     assert code == 2, rec.output()
     assert f"'{name}'" in rec.output()
     assert not bag.exists()
+
+
+def _published_then_killed(tmp_path: Path, domain: int, n: int, settle: float) -> tuple[Path, str]:
+    """Publish ``n`` joint states at about 1 kHz, wait ``settle`` s, SIGKILL the recorder."""
+    bag = tmp_path / 'bag'
+    rec = Proc('recorder', node_argv('teleop_recorder.recorder', f'bag:={bag}',
+                                     'custom_data:=["run=killed"]', config=None),
+               tmp_path / 'rec.log')
+    codec = JointStateCodec(['a', 'b'])
+    with probe(domain) as pr, processes([rec], domain):
+        js = pr.publisher('/master/joint_states', JointState)
+        pr.wait_for(lambda: js.get_subscription_count() > 0, 20.0, 'the recorder subscribing')
+        for i in range(n):
+            js.publish(codec.encode(1_000_000 * (i + 1), float(i), 0.0, 0.0, 0.0, 0.0, 0.0))
+            time.sleep(0.001)
+        time.sleep(settle)
+        rec.kill()
+    return bag, rec.output()
+
+
+def _repaired_stamps(bag: Path) -> list[int]:
+    """Repair the bag with teleop-report, then read it back with rosbags."""
+    from teleop_core.cli.report import main as report_main
+
+    assert not (bag / 'metadata.yaml').exists()
+    assert report_main(['repair', str(bag)]) == 0
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['custom_data']['run'] == 'killed'  # written when the bag opened
+    assert int(meta['custom_data']['teleop.start_ns']) > 0
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic == '/master/joint_states']
+        return [decode_joint_state(bytes(raw))[0] for _, _, raw in reader.messages(conns)]
+
+
+def test_sigkilled_recorder_bag_is_repaired_and_lost_nothing_older_than_a_flush(
+        tmp_path: Path) -> None:
+    """A recorder killed 1.5 s after the last sample: the repaired bag holds every sample."""
+    n = 2000
+    bag, out = _published_then_killed(tmp_path, 52, n, settle=1.5)
+    assert _repaired_stamps(bag) == [1_000_000 * (i + 1) for i in range(n)], out
+
+
+def test_sigkill_mid_stream_loses_at_most_the_last_flush_interval(tmp_path: Path) -> None:
+    """Killed right after the last sample: only the newest ~FLUSH_INTERVAL s are lost."""
+    from teleop_core.crash_safe_bag import FLUSH_INTERVAL
+
+    n = 3000
+    bag, out = _published_then_killed(tmp_path, 53, n, settle=0.0)
+    stamps = _repaired_stamps(bag)
+    assert stamps == [1_000_000 * (i + 1) for i in range(len(stamps))], out  # a prefix
+    lost = n - len(stamps)
+    print(f'SIGKILL mid-stream at ~1 kHz: lost {lost} of {n} samples')
+    # What was sent in the last flush interval, plus a take period and the publishing jitter.
+    assert lost <= (FLUSH_INTERVAL + 0.3) * 1000

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from teleop_bringup import stop_signals
 from teleop_bringup.dds_env import DdsEnvironment, dds_environment, launcher_environment
 from teleop_bringup.dds_profile import resolve_dds_profile
 from teleop_bringup.errors import NotCertifiedError, OutputExistsError
@@ -37,7 +38,9 @@ from teleop_bringup.run_report import (
 )
 from teleop_bringup.supervise import RunOutcome, start_nodes, supervise
 from teleop_bringup.workspace import package_dirs
+from teleop_core.bag import BagError
 from teleop_core.config import TeleopConfig, load_config, parse_override
+from teleop_core.crash_safe_bag import repair_bag
 from teleop_core.errors import ConfigError
 from teleop_core.stalls import StallMonitor
 from teleop_core.stepper import warm_kernels
@@ -177,9 +180,26 @@ def _monitor(args: argparse.Namespace) -> StallMonitor | None:
 def run(prep: Prepared, started: Started) -> RunOutcome:
     """Discovery, common start time, the scenario, then every node stopped in order."""
     args = prep.args
-    return supervise(started.procs, {n.name for n in started.plan if n.timed},
-                     domain_id=started.domain_id, startup_timeout=args.startup_timeout,
-                     lead=args.lead, duration=prep.config.duration, monitor=started.monitor)
+    outcome = supervise(started.procs, {n.name for n in started.plan if n.timed},
+                        domain_id=started.domain_id, startup_timeout=args.startup_timeout,
+                        lead=args.lead, duration=prep.config.duration, monitor=started.monitor)
+    with stop_signals.stopping():  # the bag is closed whatever arrives meanwhile
+        _close_bag(started.bag)
+    return outcome
+
+
+def _close_bag(bag: Path) -> None:
+    """Rebuild the bag's index and metadata.yaml if the recorder could not (it was killed)."""
+    if not bag.is_dir() or (bag / 'metadata.yaml').exists():
+        return
+    try:
+        result = repair_bag(bag)
+    except BagError as exc:
+        print(f'teleop-launch: the recorder left no closed bag, and it cannot be repaired: '
+              f'{exc}', file=sys.stderr)
+        return
+    print(f'teleop-launch: the recorder did not close the bag; rebuilt {bag} from its records '
+          f'({result.messages} messages)', file=sys.stderr)
 
 
 def failed_nodes(started: Started, outcome: RunOutcome) -> list[NodeProcess]:
