@@ -52,7 +52,7 @@ SOURCE = 'teleop-launch'
 """What the bag's custom_data names as the tool that started the run."""
 MAX_DURATION = 24 * 3600.0
 """Longest run ``teleop-launch`` starts, s. The node statistics keep their first 2^19 events
-(about 8.7 min at 1 kHz) and the bag grows by about a megabyte a second: a day is far beyond
+(about 8.7 min at 1 kHz) and the bag grows by 0.7 MiB/s (measured): a day is far beyond
 any experiment here, and a typo such as 1e6 is refused before anything starts."""
 
 
