@@ -128,8 +128,6 @@ def test_mutated_config_starts_or_is_refused_cleanly(
     _assert_clean(code, capsys.readouterr().err)
 
 
-@pytest.mark.xfail(raises=UnicodeDecodeError, strict=False,
-                   reason='binary files are refused by the configuration loader itself')
 @pytest.mark.parametrize('seed', range(3))
 def test_binary_config_is_refused_cleanly(
         seed: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
