@@ -60,8 +60,8 @@
       velocity_limit: 50.0          # rad/s
       force_limit: 200.0            # N; the scenario's operator force stays within 10 N
       future_tolerance: 0.05        # s a sample may be stamped ahead of the receiver's clock
-      remote_timeout: 0.02          # s beyond the delay before a side holds (20 samples at 1 kHz)
-      state_timeout: 0.02           # s without a driver measurement before zero effort
+      remote_timeout: 0.05          # s beyond the delay before a side holds (50 samples at 1 kHz)
+      state_timeout: 0.05           # s without a driver measurement before zero effort
       hold_damping: 5.0             # N m s/rad
       ramp_time: 0.2                # s into and out of the hold
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 import contextlib
 import importlib
 import os
-import threading
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -79,6 +78,9 @@ def _msg_class(name: str) -> type:
     return cls
 
 
+_WRITE_PERIOD = 0.02
+"""How often the writer thread looks for queued messages, s."""
+
 class RecorderNode(Node):
     """Records the configured topics to a new MCAP bag."""
 
@@ -97,7 +99,6 @@ class RecorderNode(Node):
         crash_safe_bag.flush(self.writer)  # schemas and channels on disk before any message
         self._start_recorded = False
         self._pending: deque[tuple[Connection, int, bytes]] = deque()
-        self._wake = threading.Event()
         self._writing = True
         self.threads = [NodeThread(self.context, self._write_queue, 'bag-writer')]
         self.threads[0].start()
@@ -143,7 +144,6 @@ class RecorderNode(Node):
         for tap, conn in self._taps:
             while (got := tap.take()) is not None:
                 pending.append((conn, got[1], got[0]))
-        self._wake.set()
 
     def _write_queue(self) -> None:
         """Write the queued messages to the bag, at normal scheduling (the writer thread).
@@ -157,9 +157,11 @@ class RecorderNode(Node):
         with contextlib.suppress(PermissionError):
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         flushed = time.monotonic()
+        # The queue is polled, not signalled: the take runs in the executor, where a signal can
+        # interrupt it anywhere, and an interrupted Event.set() left its lock held (the writer,
+        # then close(), waited for ever and the recorder was killed).
         while self._writing or self._pending:
-            self._wake.wait(0.05)
-            self._wake.clear()
+            time.sleep(_WRITE_PERIOD)
             self._write_pending()
             if time.monotonic() - flushed >= crash_safe_bag.FLUSH_INTERVAL:
                 self._flush()
@@ -188,7 +190,6 @@ class RecorderNode(Node):
             except RCLError as exc:
                 log(self).warning(f'last take before closing the bag failed: {exc}')
             self._writing = False
-            self._wake.set()
             self.threads[0].join()
             self._inbox.destroy()
             if self._start.is_set:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import gc
 import os
+import signal
 import sys
 import threading
 from collections.abc import Callable, Sequence
@@ -119,6 +120,10 @@ class NodeThread(threading.Thread):
                 try_shutdown(context=self._context)
 
 
+def _ignore_signal(signum: int, frame: object) -> None:
+    """Python-level SIGINT handler of a node: rclpy's own handler does the shutdown."""
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Create the node, spin it on an events executor until shutdown, then close it.
 
@@ -127,6 +132,10 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     is printed (naming the parameter) and gives exit code 2.
     """
     scheduling = apply_realtime_priority()
+    # rclpy's handlers shut the context down on SIGINT and SIGTERM. A KeyboardInterrupt on top
+    # would land wherever the main thread is, inside a callback too (seen in the recorder's take,
+    # swallowed by the executor): so the Python-level SIGINT handler does nothing.
+    signal.signal(signal.SIGINT, _ignore_signal)
     rclpy.init(args=list(args) if args is not None else sys.argv)
     node: Node | None = None
     try:
