@@ -21,13 +21,13 @@ from tests.ros_harness import Proc, node_argv, probe, processes
 pytestmark = pytest.mark.ros
 
 
-def _set(pr: object, name: str, value: float) -> tuple[bool, str]:
+def _set(pr: object, name: str, value: float, timeout: float = 10.0) -> tuple[bool, str]:
     client = pr.node.create_client(SetParameters, '/channel/set_parameters')  # type: ignore[attr-defined]
     assert client.wait_for_service(timeout_sec=10.0)
     req = SetParameters.Request()
     req.parameters = [Parameter(name, Parameter.Type.DOUBLE, value).to_parameter_msg()]
     fut = client.call_async(req)
-    deadline = time.monotonic() + 10.0
+    deadline = time.monotonic() + timeout
     while not fut.done():
         assert time.monotonic() < deadline, 'no answer from /channel/set_parameters'
         time.sleep(0.02)
@@ -158,3 +158,32 @@ def test_delivery_pins_at_most_one_thread_per_cpu() -> None:
     assert delivery_pins(1, {0, 1}) == [None]
     with pytest.raises(ValueError, match='at least one'):
         delivery_pins(0, {0})
+
+
+@pytest.mark.parametrize(('allow', 'domain'), [(0, 52), (1, 53)])
+def test_a_runtime_delay_update_goes_through_the_certificate(tmp_path: Path, allow: int,
+                                                              domain: int) -> None:
+    """An uncertified delay is refused with the verdict unless overridden (logged, recorded).
+
+    A certified one is accepted either way.
+    """
+    stats_file = tmp_path / 'channel.json'
+    channel = Proc('channel', node_argv('teleop_channel.channel_node',
+                                        f'channel.allow_uncertified:={allow}',
+                                        f'stats_file:={stats_file}'), tmp_path / 'ch.log')
+    with probe(domain) as pr, processes([channel], domain):
+        pr.wait_for_publishers(['/slave/remote_state'], 20.0, [channel])
+        ok, reason = _set(pr, 'channel.forward_delay', 0.12, timeout=60.0)
+        assert ok, reason
+        ok, reason = _set(pr, 'channel.forward_delay', 1.0, timeout=60.0)
+        assert ok is bool(allow), reason
+        if not allow:
+            assert 'not certified' in reason
+            assert 'allow_uncertified' in reason
+        code = channel.stop()
+    assert code == 0, channel.output()
+    stats = json.loads(stats_file.read_text())
+    assert len(stats['uncertified_updates']) == allow
+    assert stats['forward']['delay_ms'] == pytest.approx(1000.0 if allow else 120.0)
+    if allow:
+        assert 'uncertified delay update accepted' in channel.output()

@@ -44,9 +44,13 @@ def test_channel_loss_holds_both_sides_bounded_and_they_resync(
     """Kill the channel: both sides hold within the timeout; restart it: both track again."""
     domain = 61
     start = time.time_ns() + 3_000_000_000
-    procs = [Proc(n, node_argv(f'teleop_{n}.{n}', f'start_time_ns:={start}'),
+    # The nodes run at normal scheduling here, where this shared host delays samples by tens of
+    # milliseconds now and then: a timeout above that tests the mechanism, not the host.
+    timeout = 'safety.remote_timeout:=0.2'
+    procs = [Proc(n, node_argv(f'teleop_{n}.{n}', f'start_time_ns:={start}', timeout),
                   tmp_path / f'{n}.log') for n in ('master', 'slave')]
-    channel = Proc('channel', node_argv('teleop_channel.channel_node'), tmp_path / 'ch.log')
+    channel = Proc('channel', node_argv('teleop_channel.channel_node', timeout),
+                   tmp_path / 'ch.log')
     with probe(domain) as pr, processes([*procs, channel], domain):
         cs = {s: pr.subscribe(f'/{s}/controller_state', Float64MultiArray) for s in procs_names()}
         js = {s: pr.subscribe(f'/{s}/joint_states', JointState) for s in procs_names()}
@@ -58,9 +62,11 @@ def test_channel_loss_holds_both_sides_bounded_and_they_resync(
         pr.wait_for(lambda: all(_mode_since(c, n0[s]) == 1.0 for s, c in cs.items()), 5.0,
                     'both sides holding')
         time_to_hold = time.monotonic() - t_kill
+        # The newest sample was about T = 0.1 s old; the side holds once it is T + 0.2 s old.
+        assert time_to_hold < 0.2 + 1.0, time_to_hold
         time.sleep(1.0)
         n1 = {s: len(c.data) for s, c in cs.items()}
-        channel2 = Proc('channel2', node_argv('teleop_channel.channel_node'),
+        channel2 = Proc('channel2', node_argv('teleop_channel.channel_node', timeout),
                         tmp_path / 'ch2.log')
         channel2.start(channel_env(domain))
         t_restart = time.monotonic()

@@ -60,20 +60,35 @@ def _vector(value: object, sizes: tuple[int, ...]) -> np.ndarray | Reason:
     return arr
 
 
+def _pair(value: object) -> tuple[float, float] | Reason:
+    """Two finite floats, or why not (plain floats: this runs for every sample, at kHz rates)."""
+    try:
+        if len(value) != 2:  # type: ignore[arg-type]
+            return Reason.SHAPE
+        a, b = float(value[0]), float(value[1])  # type: ignore[index]
+    except (TypeError, ValueError):
+        return Reason.SHAPE
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return Reason.NON_FINITE
+    return a, b
+
+
 def check_state(safety: SafetyParams, q: object, qd: object) -> Reason | None:
     """The reason to refuse a joint state (q, qd), or None.
 
     Two joints each, finite, q in [position_min, position_max] per joint, |qd| <= velocity_limit.
     """
-    qa, qda = _vector(q, (2,)), _vector(qd, (2,))
-    bad = {v for v in (qa, qda) if isinstance(v, Reason)}
+    qp, qdp = _pair(q), _pair(qd)
+    bad = {v for v in (qp, qdp) if isinstance(v, Reason)}
     if bad:
         return Reason.SHAPE if Reason.SHAPE in bad else Reason.NON_FINITE
-    assert isinstance(qa, np.ndarray)
-    assert isinstance(qda, np.ndarray)
-    if np.any(qa < np.asarray(safety.position_min)) or np.any(qa > np.asarray(safety.position_max)):
+    assert not isinstance(qp, Reason)
+    assert not isinstance(qdp, Reason)
+    lo, hi = safety.position_min, safety.position_max
+    if not (lo[0] <= qp[0] <= hi[0] and lo[1] <= qp[1] <= hi[1]):
         return Reason.POSITION
-    if np.any(np.abs(qda) > safety.velocity_limit):
+    vmax = safety.velocity_limit
+    if abs(qdp[0]) > vmax or abs(qdp[1]) > vmax:
         return Reason.VELOCITY
     return None
 
