@@ -169,7 +169,7 @@ def test_a_runtime_delay_update_goes_through_the_certificate(tmp_path: Path, all
     """
     stats_file = tmp_path / 'channel.json'
     channel = Proc('channel', node_argv('teleop_channel.channel_node',
-                                        f'channel.allow_uncertified:={allow}',
+                                        f'allow_uncertified:={allow}',
                                         f'stats_file:={stats_file}'), tmp_path / 'ch.log')
     with probe(domain) as pr, processes([channel], domain):
         pr.wait_for_publishers(['/slave/remote_state'], 20.0, [channel])

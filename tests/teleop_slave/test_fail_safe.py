@@ -158,3 +158,29 @@ def test_hostile_publisher_never_crashes_a_side_nor_gets_through(
     assert refused['by_input']['operator_force'] == 3, refused
     # The flood is bounded by the reader history (qos.depth 1000): what was kept was refused.
     assert refused['total'] >= 1000, refused
+
+
+def test_a_driver_side_without_measurements_commands_zero_effort_and_holds(
+        tmp_path: Path, kernels: None) -> None:
+    """Driver mode without a driver: zero effort every state_timeout, hold (WARN) on diagnostics."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    domain = 65
+    slave = Proc('slave', node_argv('teleop_slave.slave', 'slave:arm:=driver',
+                                    'start_time_ns:=0', 'safety.state_timeout:=0.05'),
+                 tmp_path / 'slave.log')
+    with probe(domain) as pr, processes([slave], domain):
+        cmd = pr.subscribe('/slave/effort_controller/commands', Float64MultiArray)
+        diag = pr.subscribe('/diagnostics', DiagnosticArray)
+        pr.wait_for(lambda: len(cmd.data) > 40 and len(diag.data) >= 2, 30.0,
+                    'zero commands and diagnostics')
+        efforts = [list(deserialize_message(d, Float64MultiArray).data) for d in cmd.data]
+        assert all(e == [0.0, 0.0] for e in efforts)
+        gaps = np.diff(np.array(cmd.times[5:40])) * 1e-9
+        assert np.median(gaps) <= 0.05
+        status = deserialize_message(diag.data[-1], DiagnosticArray).status[0]
+        values = {kv.key: kv.value for kv in status.values}
+        assert status.level == DiagnosticStatus.WARN
+        assert values.get('mode') == 'hold', values
+        code = slave.stop()
+    assert code == 0, slave.output()

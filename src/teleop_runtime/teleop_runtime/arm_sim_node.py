@@ -128,7 +128,11 @@ class ArmSimNode(Node):
 
     def _on_force(self, msg: WrenchStamped) -> None:
         self._catch_up(self._now())
-        self.arm.set_external_force(msg.wrench.force.x, msg.wrench.force.y)
+        try:
+            self.arm.set_external_force(msg.wrench.force.x, msg.wrench.force.y)
+        except SampleError as exc:  # not finite: refused and counted, the arm keeps the last
+            self.rejected += 1
+            log(self).error(f'operator force refused: {exc}', throttle_duration_sec=1.0)
 
     def stats(self) -> dict[str, object]:
         """Command and publish rates, CPU share."""

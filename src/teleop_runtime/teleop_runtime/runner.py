@@ -162,6 +162,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     except (ConfigError, NodeConfigError) as exc:
         print(f'configuration error: {exc}', file=sys.stderr)
         return EXIT_CONFIG
+    except ArmDivergedError as exc:  # raised in a callback (the arm_sim node's stepping)
+        print(f'node failed: {exc}', file=sys.stderr)
+        return EXIT_DIVERGED
     finally:
         if node is not None:
             close = getattr(node, 'close', None)
