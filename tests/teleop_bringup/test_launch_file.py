@@ -40,9 +40,23 @@ class _Node:
     executable: str
     name: str
     parameters: list[Any] = field(default_factory=list)
+    ros_arguments: list[str] = field(default_factory=list)
     additional_env: dict[str, str] = field(default_factory=dict)
     output: str = 'log'
     on_exit: Any = None
+
+
+def _values(node: _Node) -> dict[str, Any]:
+    """The node's own values: its ``-p <node>:<key>:=<value>`` ros_arguments, read back as YAML."""
+    args = node.ros_arguments
+    assert args[::2] == ['-p'] * (len(args) // 2), args
+    out: dict[str, Any] = {}
+    for item in args[1::2]:
+        scoped, _, raw = item.partition(':=')
+        owner, _, key = scoped.partition(':')
+        assert owner == node.name, item  # scoped to the node, above its file section
+        out[key] = yaml.safe_load(raw)
+    return out
 
 
 @dataclass
@@ -165,8 +179,8 @@ def test_same_nodes_as_teleop_launch(launch_file: types.ModuleType,
         not {'master_arm', 'slave_arm'} & set(launcher)
     starts = set()
     for node in nodes:
-        assert node.parameters[0] == str(CONFIG), node  # the one parameter file
-        values = {k: v for p in node.parameters[1:] for k, v in p.items()}
+        assert node.parameters == [str(CONFIG)], node  # the one parameter file, nothing else
+        values = _values(node)
         if node.name in TIMED:
             starts.add(values['start_time_ns'])
         else:
@@ -210,13 +224,12 @@ def test_gate_refuses_uncertified_delays_unless_forced(launch_file: types.Module
         _nodes(launch_file, monkeypatch, config=str(slow))
     nodes = _nodes(launch_file, monkeypatch, config=str(slow), force='true')
     (recorder,) = [n for n in nodes if n.name == 'recorder']
-    custom = recorder.parameters[-1]['custom_data']
+    custom = _values(recorder)['custom_data']
     assert 'teleop.certified=false' in custom
     assert any(c.startswith('teleop.warning=WARNING: FORCED RUN') for c in custom)
     # A certified run carries no warning, and the bag says what started it and how.
     (recorder,) = [n for n in _nodes(launch_file, monkeypatch) if n.name == 'recorder']
-    custom = next(p for p in recorder.parameters if isinstance(p, dict) and 'custom_data' in p)[
-        'custom_data']
+    custom = _values(recorder)['custom_data']
     assert not any(c.startswith('teleop.warning') for c in custom)
     assert 'teleop.source=ros2 launch' in custom
     assert f"teleop.dds_profile={REPO / 'config' / 'fastdds.xml'}" in custom
@@ -269,5 +282,38 @@ def test_launch_shuts_down_when_a_node_exits_or_the_scenario_ends(
     assert [type(a) for a in timer.actions] == [_Shutdown]
     # After the scenario end (startup + duration), but not much later.
     assert 5.0 + 12.5 < timer.period <= 5.0 + 12.5 + 2.0
-    values = {k: v for p in nodes[0].parameters[1:] for k, v in p.items()}
+    values = _values(nodes[0])
     assert values['scenario.duration'] == 12.5  # the nodes run the same length
+
+
+@pytest.mark.ros
+def test_node_scoped_arguments_beat_the_file_section_and_a_wildcard_dict_does_not(
+        tmp_path: Path) -> None:
+    """What rcl does with the launch file's two ways of passing a value (real rclpy).
+
+    launch_ros writes a ``parameters`` dict under ``/**``: it loses against the node's own
+    section of the parameter file (``/slave: arm: sim``). A ``-p slave:arm:=driver`` argument
+    wins. The launch file passes its values the second way.
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    wildcard = tmp_path / 'wildcard.yaml'
+    wildcard.write_text("/**:\n  ros__parameters:\n    arm: driver\n")
+
+    def arm(*extra: str) -> str:
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=88,
+                   args=['--ros-args', '--params-file', str(CONFIG), *extra])
+        try:
+            node = rclpy.create_node('slave', context=ctx, start_parameter_services=False,
+                                     enable_rosout=False)
+            value = str(node.declare_parameter('arm', 'unset').value)
+            node.destroy_node()
+            return value
+        finally:
+            rclpy.shutdown(context=ctx)
+
+    assert arm() == 'sim'  # the file's /slave section
+    assert arm('--params-file', str(wildcard)) == 'sim'  # the /** dict loses
+    assert arm('-p', 'slave:arm:=driver') == 'driver'

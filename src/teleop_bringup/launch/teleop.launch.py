@@ -39,7 +39,7 @@ from teleop_bringup.dds_env import DEFAULT_TRANSPORT, TRANSPORTS, dds_environmen
 from teleop_bringup.dds_profile import resolve_dds_profile
 from teleop_bringup.errors import NotCertifiedError
 from teleop_bringup.gate import certify_config, run_custom_data
-from teleop_bringup.plan import PlanOptions, node_plan
+from teleop_bringup.plan import PlanOptions, node_plan, param_args
 from teleop_core.config import load_config
 
 _DEFAULT_CONFIG = str(Path(__file__).resolve().parent.parent / 'config' / 'teleop.yaml')
@@ -68,8 +68,9 @@ def _nodes(context: Any) -> list[Any]:
         start_time_ns=time.time_ns() + round(float(arg['startup']) * 1e9),
         realtime_priority=int(arg['realtime_priority']), env=dds.values))
     unset: list[Any] = [UnsetEnvironmentVariable(name) for name in dds.unset]
+    # The node's values as -p <node>:<key>:= arguments, not a parameters dict (param_args).
     nodes = [Node(package=n.package, executable=n.executable, name=n.name,
-                  parameters=[arg['config'], n.parameters], additional_env=n.env,
+                  parameters=[arg['config']], ros_arguments=param_args(n), additional_env=n.env,
                   output='screen', on_exit=Shutdown(reason=f"node '{n.name}' exited"))
              for n in plan]
     end = TimerAction(period=float(arg['startup']) + config.duration + _END_MARGIN,

@@ -152,7 +152,17 @@ def ros_args(node: PlannedNode, params_file: str | Path) -> list[str]:
     all nodes and loses against a node's own section of the parameter file. Values are written
     as JSON, which the ROS argument parser reads as YAML with the same value and type.
     """
-    out = ['--ros-args', '--params-file', str(params_file)]
+    return ['--ros-args', '--params-file', str(params_file), *param_args(node)]
+
+
+def param_args(node: PlannedNode) -> list[str]:
+    """``-p <node>:<key>:=<value> ...``: the node's values, above its parameter-file section.
+
+    The launch file passes them as the Node's ``ros_arguments`` too: launch_ros writes a dict of
+    ``parameters`` under ``/**``, which loses against the node's own section of the file (an
+    ``arm: sim`` there beat ``arm:=driver``).
+    """
+    out: list[str] = []
     for key, value in node.parameters.items():
         out += ['-p', f'{node.name}:{key}:={json.dumps(value)}']
     return out
