@@ -47,8 +47,12 @@ class _Node:
 
 
 def _values(node: _Node) -> dict[str, Any]:
-    """The node's own values: its ``-p <node>:<key>:=<value>`` ros_arguments, read back as YAML."""
-    args = node.ros_arguments
+    """The node's own values: its ``-p <node>:<key>:=<value>`` ros_arguments, read back as YAML.
+
+    They follow the parameter file, the first of the ros_arguments (the later one wins in rcl).
+    """
+    assert node.ros_arguments[0] == '--params-file', node.ros_arguments
+    args = node.ros_arguments[2:]
     assert args[::2] == ['-p'] * (len(args) // 2), args
     out: dict[str, Any] = {}
     for item in args[1::2]:
@@ -179,7 +183,8 @@ def test_same_nodes_as_teleop_launch(launch_file: types.ModuleType,
         not {'master_arm', 'slave_arm'} & set(launcher)
     starts = set()
     for node in nodes:
-        assert node.parameters == [str(CONFIG)], node  # the one parameter file, nothing else
+        assert node.parameters == [], node  # everything in ros_arguments, in order (_values)
+        assert node.ros_arguments[1] == str(CONFIG), node  # the one parameter file
         values = _values(node)
         if node.name in TIMED:
             starts.add(values['start_time_ns'])
@@ -289,11 +294,12 @@ def test_launch_shuts_down_when_a_node_exits_or_the_scenario_ends(
 @pytest.mark.ros
 def test_node_scoped_arguments_beat_the_file_section_and_a_wildcard_dict_does_not(
         tmp_path: Path) -> None:
-    """What rcl does with the launch file's two ways of passing a value (real rclpy).
+    """What rcl does with the ways a launch file can pass a value (real rclpy).
 
     launch_ros writes a ``parameters`` dict under ``/**``: it loses against the node's own
-    section of the parameter file (``/slave: arm: sim``). A ``-p slave:arm:=driver`` argument
-    wins. The launch file passes its values the second way.
+    section of the parameter file (``/slave: arm: sim``). A ``-p slave:arm:=driver`` wins when
+    it comes after the file, not before (launch_ros puts ``parameters`` files after the
+    ros_arguments). The launch file passes the file, then the values, as ros_arguments.
     """
     import rclpy
     from rclpy.context import Context
@@ -301,10 +307,10 @@ def test_node_scoped_arguments_beat_the_file_section_and_a_wildcard_dict_does_no
     wildcard = tmp_path / 'wildcard.yaml'
     wildcard.write_text("/**:\n  ros__parameters:\n    arm: driver\n")
 
-    def arm(*extra: str) -> str:
+    def arm(*extra: str, before: tuple[str, ...] = ()) -> str:
         ctx = Context()
         rclpy.init(context=ctx, domain_id=88,
-                   args=['--ros-args', '--params-file', str(CONFIG), *extra])
+                   args=['--ros-args', *before, '--params-file', str(CONFIG), *extra])
         try:
             node = rclpy.create_node('slave', context=ctx, start_parameter_services=False,
                                      enable_rosout=False)
@@ -317,3 +323,4 @@ def test_node_scoped_arguments_beat_the_file_section_and_a_wildcard_dict_does_no
     assert arm() == 'sim'  # the file's /slave section
     assert arm('--params-file', str(wildcard)) == 'sim'  # the /** dict loses
     assert arm('-p', 'slave:arm:=driver') == 'driver'
+    assert arm(before=('-p', 'slave:arm:=driver')) == 'sim'  # before the file: the file wins

@@ -68,9 +68,12 @@ def _nodes(context: Any) -> list[Any]:
         start_time_ns=time.time_ns() + round(float(arg['startup']) * 1e9),
         realtime_priority=int(arg['realtime_priority']), env=dds.values))
     unset: list[Any] = [UnsetEnvironmentVariable(name) for name in dds.unset]
-    # The node's values as -p <node>:<key>:= arguments, not a parameters dict (param_args).
+    # The parameter file, then the node's values as -p <node>:<key>:= arguments, all in
+    # ros_arguments: rcl lets the later one win, and launch_ros puts its parameters (a dict is
+    # written under /**, which a node's own file section beats) after the ros_arguments.
     nodes = [Node(package=n.package, executable=n.executable, name=n.name,
-                  parameters=[arg['config']], ros_arguments=param_args(n), additional_env=n.env,
+                  ros_arguments=['--params-file', arg['config'], *param_args(n)],
+                  additional_env=n.env,
                   output='screen', on_exit=Shutdown(reason=f"node '{n.name}' exited"))
              for n in plan]
     end = TimerAction(period=float(arg['startup']) + config.duration + _END_MARGIN,

@@ -158,9 +158,10 @@ def ros_args(node: PlannedNode, params_file: str | Path) -> list[str]:
 def param_args(node: PlannedNode) -> list[str]:
     """``-p <node>:<key>:=<value> ...``: the node's values, above its parameter-file section.
 
-    The launch file passes them as the Node's ``ros_arguments`` too: launch_ros writes a dict of
-    ``parameters`` under ``/**``, which loses against the node's own section of the file (an
-    ``arm: sim`` there beat ``arm:=driver``).
+    They must come after the parameter file: rcl lets the later one win. The launch file passes
+    both as the Node's ``ros_arguments``, in that order: launch_ros would put a ``parameters``
+    file after them, and writes a ``parameters`` dict under ``/**``, which the node's own section
+    of the file beats (an ``arm: sim`` there beat ``arm:=driver``).
     """
     out: list[str] = []
     for key, value in node.parameters.items():
