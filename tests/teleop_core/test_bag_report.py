@@ -155,3 +155,33 @@ def test_csv_export(run: SimResult, bag: Path, tmp_path: Path) -> None:
     assert len(rows) == run.master.data.shape[0]
     assert {'bag_time_ns', 'header.stamp.sec', 'position[0]', 'effort[1]'} <= set(rows[0])
     assert float(rows[10]['position[0]']) == pytest.approx(run.master.q[10, 0], rel=1e-15)
+
+
+def test_losses_are_counted_from_the_stamps_not_the_log_time() -> None:
+    """A sample never received before a later one arrived is lost; a lagging recorder is not.
+
+    The recorder's take of remote_state lags: the bag ends 1 s after the last remote sample it
+    holds, while the joint states go on; those samples were in flight in the recorder, not lost.
+    One sample missing from the middle of the stream is lost.
+    """
+    from types import SimpleNamespace
+
+    from teleop_core.bag import BagInfo
+    from teleop_core.report import _Scanner
+
+    def msg(stamp: int) -> SimpleNamespace:
+        return SimpleNamespace(header=SimpleNamespace(
+            stamp=SimpleNamespace(sec=stamp // 10**9, nanosec=stamp % 10**9)))
+
+    info = BagInfo('bag', 'mcap', 0, 0, 0, (), {})
+    scan = _Scanner(info, series=False, max_points=0, window=None)
+    period, delay = 1_000_000, 100_000_000
+    stamps = [k * period for k in range(2000)]
+    for st in stamps[:900]:
+        scan.feed('master/joint_states', st, msg(st))
+        if st != stamps[500]:  # lost in the middle
+            scan.feed('slave/remote_state', st + delay, msg(st))
+    for st in stamps[900:]:  # recorded on time; their remote samples not yet taken at the end
+        scan.feed('master/joint_states', st, msg(st))
+    report = scan.finish(info, None)
+    assert report.remote_lost == {'master': 0, 'slave': 1}

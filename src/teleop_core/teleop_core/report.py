@@ -346,11 +346,9 @@ class _Scanner:
 
     def finish(self, info: BagInfo, error: str | None) -> BagReport:
         self.pairing.flush()
-        # Samples still in flight at the end of the bag (within one median delay) are not lost.
-        for s in SIDES:
-            if self.delays[s].count:
-                horizon = self.last_ns - round(self.delays[s].quantile(0.5) * 1e6)
-                self.lost[s] += sum(1 for st in self.sent[s] if st < horizon)
+        # Losses come from the stamps alone (remote_state): a sample sent before the newest one
+        # received, and never received, is lost. What was sent after it was still in flight when
+        # the recording ended; the recorder's log time, which can lag, decides nothing.
         return BagReport(
             info=info, metrics=self.acc.result() if self.acc.n >= 2 else None,
             delays={f'to_{s}': _delay_stats(self.delays[s]) for s in SIDES},
