@@ -45,30 +45,30 @@
             <service>/teleop_launch_probe/get_type_description</service>
           </services>
           <services request="ALLOW">
-            <service>/recorder/describe_parameters</service>
-            <service>/recorder/get_parameter_types</service>
-            <service>/recorder/get_parameters</service>
-            <service>/recorder/list_parameters</service>
-            <service>/recorder/set_parameters</service>
-            <service>/recorder/set_parameters_atomically</service>
             <service>/channel/describe_parameters</service>
             <service>/channel/get_parameter_types</service>
             <service>/channel/get_parameters</service>
             <service>/channel/list_parameters</service>
             <service>/channel/set_parameters</service>
             <service>/channel/set_parameters_atomically</service>
-            <service>/operator/describe_parameters</service>
-            <service>/operator/get_parameter_types</service>
-            <service>/operator/get_parameters</service>
-            <service>/operator/list_parameters</service>
-            <service>/operator/set_parameters</service>
-            <service>/operator/set_parameters_atomically</service>
             <service>/master/describe_parameters</service>
             <service>/master/get_parameter_types</service>
             <service>/master/get_parameters</service>
             <service>/master/list_parameters</service>
             <service>/master/set_parameters</service>
             <service>/master/set_parameters_atomically</service>
+            <service>/operator/describe_parameters</service>
+            <service>/operator/get_parameter_types</service>
+            <service>/operator/get_parameters</service>
+            <service>/operator/list_parameters</service>
+            <service>/operator/set_parameters</service>
+            <service>/operator/set_parameters_atomically</service>
+            <service>/recorder/describe_parameters</service>
+            <service>/recorder/get_parameter_types</service>
+            <service>/recorder/get_parameters</service>
+            <service>/recorder/list_parameters</service>
+            <service>/recorder/set_parameters</service>
+            <service>/recorder/set_parameters_atomically</service>
             <service>/slave/describe_parameters</service>
             <service>/slave/get_parameter_types</service>
             <service>/slave/get_parameters</service>

@@ -6,13 +6,13 @@ import math
 
 import pytest
 
-from teleop_core.config import TeleopConfig
-from teleop_runtime.sample_gate import BoundsChecker, Refusals, stamp_reason
+from teleop_core.config import SafetyParams, TeleopConfig
+from teleop_runtime.sample_gate import Refusals, force_reason, stamp_reason, state_reason
 
 
 @pytest.fixture
-def checker(config: TeleopConfig) -> BoundsChecker:
-    return BoundsChecker(config.safety)
+def safety(config: TeleopConfig) -> SafetyParams:
+    return config.safety
 
 
 @pytest.mark.parametrize(('q', 'qd', 'reason'), [
@@ -26,20 +26,20 @@ def checker(config: TeleopConfig) -> BoundsChecker:
     ((0.1, 0.2), (0.0, -1e3), 'velocity'),
 ])
 def test_implausible_states_are_refused_with_their_reason(
-        checker: BoundsChecker, q: tuple[float, ...], qd: tuple[float, ...], reason: str) -> None:
-    assert checker.check_state(q, qd) == reason
+        safety: SafetyParams, q: tuple[float, ...], qd: tuple[float, ...], reason: str) -> None:
+    assert state_reason(safety, q, qd) == reason
 
 
-def test_states_at_the_bounds_are_plausible(checker: BoundsChecker) -> None:
-    assert checker.check_state((6.3, -6.3), (50.0, -50.0)) is None
-    assert checker.check_state((0.0, 0.0), (0.0, 0.0)) is None
+def test_states_at_the_bounds_are_plausible(safety: SafetyParams) -> None:
+    assert state_reason(safety, (6.3, -6.3), (50.0, -50.0)) is None
+    assert state_reason(safety, (0.0, 0.0), (0.0, 0.0)) is None
 
 
-def test_forces_refused_above_the_limit_magnitude_only(checker: BoundsChecker) -> None:
-    assert checker.check_force(120.0, 160.0) is None  # |f| = 200 N, the limit
-    assert checker.check_force(120.0, 160.1) == 'force'
-    assert checker.check_force(1e6, 0.0) == 'force'
-    assert checker.check_force(math.nan, 0.0) == 'non_finite'
+def test_forces_refused_above_the_limit_magnitude_only(safety: SafetyParams) -> None:
+    assert force_reason(safety, 120.0, 160.0) is None  # |f| = 200 N, the limit
+    assert force_reason(safety, 120.0, 160.1) == 'force'
+    assert force_reason(safety, 1e6, 0.0) == 'force'
+    assert force_reason(safety, math.nan, 0.0) == 'non_finite'
 
 
 def test_stamps_are_bounded_on_both_sides_of_the_clock() -> None:

@@ -1,10 +1,11 @@
 """SROS2 access-control policy of a run: every node, helper nodes included, with only what it needs.
 
-The topics come from the nodes' declared defaults (``teleop_runtime.node_schema``); which of them
-a node publishes and which it subscribes is the table :data:`_DIRECTIONS`, per role and arm
-backend. Every node also publishes ``/rosout`` and ``/parameter_events`` and answers its
-parameter services; the batch-taking helper node ``<node>_inbox`` of a node
-(``teleop_runtime.inbox``) holds its subscriptions and lives in the same process, so both are
+The nodes are the plan's (``teleop_bringup.plan``), their topics the declared defaults of their
+parameters (``teleop_bringup.node_sections.NODE_PARAMS``); which of them a node publishes and which
+it subscribes is the table :data:`_DIRECTIONS`, per role and arm backend. Every node also
+publishes ``/rosout`` and ``/parameter_events`` and answers its parameter services; the
+batch-taking helper node ``<node>_inbox`` of a node (``teleop_runtime.inbox``) holds its
+subscriptions and lives in the same process, so both are
 profiles of one enclave ``/teleop/<node>``. The launcher's discovery probe (enclave
 ``/teleop/launcher``) calls the nodes' parameter services to hand out the common start time.
 
@@ -22,17 +23,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from xml.sax.saxutils import escape
 
+from teleop_bringup.node_sections import NODE_PARAMS
+from teleop_bringup.plan import PlanOptions, node_plan
 from teleop_core.config import Side
 from teleop_core.topics import DIAGNOSTICS_TOPIC
-from teleop_runtime.node_schema import (
-    ARM_MODES,
-    ArmSimParams,
-    ChannelParams,
-    OperatorParams,
-    RecorderParams,
-    SideParams,
-    node_params,
-)
+from teleop_runtime.node_schema import ARM_MODES, RecorderParams, node_params
 
 __all__ = ['ENCLAVE_ROOT', 'NodeAccess', 'enclave_of', 'policy_xml', 'run_access']
 
@@ -94,8 +89,17 @@ def _with_inbox(node: str, publish: Sequence[str], subscribe: Sequence[str],
                             (f'/{inbox}/get_type_description',))]
 
 
-def _role_access(node: str, role: str, arm: str, params: type,
-                 side: Side | None) -> list[NodeAccess]:
+_ROLES = {'master': 'side', 'slave': 'side', 'master_arm': 'arm_sim', 'slave_arm': 'arm_sim',
+          'channel': 'channel', 'operator': 'operator', 'recorder': 'recorder'}
+"""The role of each node of the plan: which row of :data:`_DIRECTIONS` it follows."""
+
+
+def _node_access(node: str, arm: str) -> list[NodeAccess]:
+    """What ``node`` of the plan uses, from its declared parameters (``NODE_PARAMS``)."""
+    role = _ROLES[node]
+    if role == 'recorder':
+        return _with_inbox(node, [], _recorded())
+    params, side = NODE_PARAMS[node]
     topics = _topics(params, side)
     pub, own, inbox = _DIRECTIONS[(role, arm if role in ('side', 'arm_sim') else 'sim')]
     publish = [topics[k] for k in pub if k in topics]
@@ -119,18 +123,10 @@ def run_access(arm: str) -> dict[str, list[NodeAccess]]:
     """
     if arm not in ARM_MODES:
         raise ValueError(f"arm must be one of {', '.join(ARM_MODES)}, got {arm!r}")
-    nodes: dict[str, list[NodeAccess]] = {
-        'recorder': _with_inbox('recorder', [], _recorded()),
-        'channel': _role_access('channel', 'channel', arm, ChannelParams, None),
-        'operator': _role_access('operator', 'operator', arm, OperatorParams, None),
-    }
-    for side in Side:
-        nodes[side.value] = _role_access(side.value, 'side', arm, SideParams, side)
-        if arm == 'driver':
-            name = f'{side.value}_arm'
-            nodes[name] = _role_access(name, 'arm_sim', arm, ArmSimParams, side)
+    nodes = {n.name: _node_access(n.name, arm)
+             for n in node_plan(PlanOptions(bag='bag', arm=arm))}
     # The probe's parameter clients open a client on each parameter service of every node.
-    calls = tuple(f'/{node}/{s}' for node in nodes for s in PARAMETER_SERVICES
+    calls = tuple(f'/{node}/{s}' for node in sorted(nodes) for s in PARAMETER_SERVICES
                   if s != 'get_type_description')
     out = {enclave_of(name): access for name, access in nodes.items()}
     out[enclave_of('launcher')] = [NodeAccess(

@@ -23,7 +23,7 @@ from std_msgs.msg import Float64MultiArray
 from teleop_core.controller import O_TAU
 from teleop_runtime.cdr import decode_joint_state
 from teleop_runtime.runner import NodeThread
-from teleop_runtime.sample_gate import stamp_reason
+from teleop_runtime.sample_gate import stamp_reason, state_reason
 
 if TYPE_CHECKING:
     from teleop_runtime.side_node import SideNode
@@ -93,7 +93,7 @@ class DriverBackend:
         except ValueError as exc:
             node.refuse('joint_states', 'malformed', str(exc))
             return
-        reason = (node.checker.check_state(q_raw, qd_raw)
+        reason = (state_reason(node.config.safety, q_raw, qd_raw)
                   or stamp_reason(stamp, now, self._future_ns, self._state_timeout_ns))
         if reason is not None:
             node.refuse('joint_states', reason, f'stamp {stamp} ns, q {q_raw}, qd {qd_raw}')

@@ -2,8 +2,8 @@
 
 A refused sample never reaches a control or adaptive law. The checks are of two kinds:
 
-* the values (:class:`SampleChecker`): the shape, finiteness and the ``safety.*`` bounds of a joint
-  state or an operator force; :class:`BoundsChecker` applies ``teleop_core.plausibility``;
+* the values (:func:`state_reason`, :func:`force_reason`): the shape, finiteness and the
+  ``safety.*`` bounds of a joint state or an operator force (``teleop_core.plausibility``);
 * the stamp against the receiver's clock (:func:`stamp_reason`, ``teleop_core.plausibility``'s
   stamp check): a sender's clock is never trusted for a schedule, so a stamp too far ahead, or
   older than the staleness limit, is refused.
@@ -15,17 +15,16 @@ This module does not import rclpy.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Protocol
 
 from teleop_core.config import SafetyParams
 from teleop_core.plausibility import Reason, check_force, check_stamp, check_state
 
 __all__ = [
     'REASONS',
-    'BoundsChecker',
     'Refusals',
-    'SampleChecker',
+    'force_reason',
     'stamp_reason',
+    'state_reason',
 ]
 
 REASONS = (*(r.value for r in Reason), 'malformed', 'queue_full')
@@ -33,31 +32,16 @@ REASONS = (*(r.value for r in Reason), 'malformed', 'queue_full')
 decode) and ``queue_full`` (a channel line at its bound)."""
 
 
-class SampleChecker(Protocol):
-    """The value checks of an incoming sample: the reason it is refused, or None."""
-
-    def check_state(self, q: Sequence[float], qd: Sequence[float]) -> str | None:
-        """A joint state (positions, velocities)."""
-
-    def check_force(self, fx: float, fy: float) -> str | None:
-        """An operator force (task space, N)."""
+def state_reason(safety: SafetyParams, q: Sequence[float], qd: Sequence[float]) -> str | None:
+    """``shape``, ``non_finite``, ``position`` or ``velocity`` (``teleop_core.plausibility``)."""
+    reason = check_state(safety, q, qd)
+    return None if reason is None else reason.value
 
 
-class BoundsChecker:
-    """:class:`SampleChecker` of the ``safety.*`` bounds (``teleop_core.plausibility``)."""
-
-    def __init__(self, safety: SafetyParams):
-        self._safety = safety
-
-    def check_state(self, q: Sequence[float], qd: Sequence[float]) -> str | None:
-        """``shape``, ``non_finite``, ``position`` or ``velocity``; None when plausible."""
-        reason = check_state(self._safety, q, qd)
-        return None if reason is None else reason.value
-
-    def check_force(self, fx: float, fy: float) -> str | None:
-        """``non_finite`` or ``force`` (the magnitude above ``safety.force_limit``)."""
-        reason = check_force(self._safety, (fx, fy))
-        return None if reason is None else reason.value
+def force_reason(safety: SafetyParams, fx: float, fy: float) -> str | None:
+    """``non_finite`` or ``force``: the magnitude above ``safety.force_limit``."""
+    reason = check_force(safety, (fx, fy))
+    return None if reason is None else reason.value
 
 
 def stamp_reason(stamp_ns: int, now_ns: int, future_ns: int, max_age_ns: int | None

@@ -45,7 +45,7 @@ from teleop_runtime.parameters import StartTime, declare_params, declare_scenari
 from teleop_runtime.qos import make_qos
 from teleop_runtime.run_stats import CpuClock, RateStats, write_stats
 from teleop_runtime.runner import NodeThread, RMWError, run_node
-from teleop_runtime.sample_gate import BoundsChecker, Refusals, SampleChecker, stamp_reason
+from teleop_runtime.sample_gate import Refusals, force_reason, stamp_reason, state_reason
 from teleop_runtime.side_mode import Mode, ModeSupervisor, Watchdog
 from teleop_runtime.sim_backend import SimBackend
 
@@ -118,7 +118,6 @@ class SideNode(Node):
     def _init_safety(self, delay_ns: int) -> None:
         """The entry checks, the mode supervisor and the link watchdog (``safety.*``)."""
         safety = self.config.safety
-        self.checker: SampleChecker = BoundsChecker(safety)
         self.refusals = Refusals()
         self._future_ns = round(safety.future_tolerance * 1e9)
         # A remote sample older than the delay plus the timeout is stale on arrival; the side
@@ -178,7 +177,7 @@ class SideNode(Node):
             self.link.refused += 1
             self.refuse('remote_state', 'malformed', str(exc))
             return
-        reason = (self.checker.check_state(q, qd)
+        reason = (state_reason(self.config.safety, q, qd)
                   or stamp_reason(stamp, arrival, self._future_ns, self._link_limit_ns)
                   or ('not_monotonic' if stamp < self._newest_remote else None))
         if reason is not None:
@@ -200,7 +199,7 @@ class SideNode(Node):
         f = msg.wrench.force
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         # No age limit: an operator force is held until the next one, whenever it was sent.
-        reason = (self.checker.check_force(f.x, f.y)
+        reason = (force_reason(self.config.safety, f.x, f.y)
                   or stamp_reason(stamp, arrival, self._future_ns, None))
         if reason is not None:
             self.refuse('operator_force', reason, f'force ({f.x:g}, {f.y:g}) N, stamp {stamp}')
