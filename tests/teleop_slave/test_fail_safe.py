@@ -156,8 +156,10 @@ def test_hostile_publisher_never_crashes_a_side_nor_gets_through(
                    'force'):
         assert by_reason.get(reason, 0) >= 1, refused
     assert refused['by_input']['operator_force'] == 3, refused
-    # The flood is bounded by the reader history (qos.depth 1000): what was kept was refused.
-    assert refused['total'] >= 1000, refused
+    # What DDS kept of the flood depends on the writer's and reader's history (keep-last 1000)
+    # under load: a good share arrives, and all of it is refused, none applied.
+    assert refused['by_input']['remote_state'] >= 100, refused
+    assert json.loads(stats.read_text())['remote']['received'] == 0  # nothing accepted
 
 
 def test_a_driver_side_without_measurements_commands_zero_effort_and_holds(
