@@ -39,8 +39,20 @@ def test_stop_signal_stops_every_node_and_closes_the_bag(
     assert 'Traceback' not in out, out
     assert not left, f'nodes outlived the launcher: {left}'
     assert (bag / 'metadata.yaml').exists(), out
+    assert_bag_closed_with_run_data(bag)
+
+
+def assert_bag_closed_with_run_data(bag: Path) -> None:
+    """The metadata agrees with the content and both sides' states were recorded.
+
+    How many samples the run produced before the signal depends on the host's load (954 in
+    one second on a loaded CI machine), so the check is on consistency, not on a count.
+    """
     with Reader(bag) as reader:
-        assert reader.message_count > 1000
+        assert len(list(reader.messages())) == reader.message_count
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    for topic in ('/master/joint_states', '/slave/joint_states'):
+        assert counts.get(topic, 0) > 0, counts
 
 
 def test_killed_recorder_bag_is_rebuilt_by_the_launcher(tmp_path: Path, kernels: None) -> None:
@@ -60,6 +72,4 @@ def test_killed_recorder_bag_is_rebuilt_by_the_launcher(tmp_path: Path, kernels:
     assert code == 3, out
     assert "node 'recorder' died" in out
     assert 'rebuilt' in out
-    with Reader(bag) as reader:
-        assert reader.message_count > 1000
-        assert len(list(reader.messages())) == reader.message_count
+    assert_bag_closed_with_run_data(bag)
