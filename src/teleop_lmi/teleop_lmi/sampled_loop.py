@@ -11,12 +11,10 @@ other side's driver measurements), and the receiver interpolates them linearly a
 .. math::
     u(t) = -y(t_n) + \bar y_j(t_n - T_j), \qquad t \in [t_n + L, t_{n+1} + L).
 
-Between samples the loop is exactly linear time-invariant, so it is a finite-dimensional
-discrete system; :func:`lifted_matrix` builds it. Its characteristic polynomial is
-:math:`z^{n_b} \det \Delta(z)` with the 8x8 :func:`characteristic` matrix, and
-:func:`sampled_decay_rate` finds the exact decay rate :math:`-\ln\rho / h` by counting the
-roots of :math:`\det\Delta` inside circles (argument principle), without forming the large
-matrix.
+Between samples the loop is linear time-invariant, so over one period it is the discrete delay
+system :class:`DiscreteLoop` (:func:`discrete_loop`), and :func:`sampled_decay_rate` finds its
+exact decay rate :math:`-\ln\rho / h` by counting the roots of its characteristic function
+inside circles (argument principle), without writing out the long delay line.
 """
 
 from __future__ import annotations
@@ -32,9 +30,10 @@ from teleop_lmi.errors import LmiInputError, SpectrumError
 from teleop_lmi.linear_loop import LinearLoop, SideLinearization
 
 __all__ = [
+    'DiscreteLoop',
     'DriverTiming',
     'characteristic',
-    'lifted_matrix',
+    'discrete_loop',
     'open_loop',
     'pd_gain',
     'sampled_decay_rate',
@@ -138,74 +137,82 @@ def _side_steps(loop: LinearLoop, tm: float, ts: float, timing: DriverTiming
     return (steps[0], steps[1]), lat
 
 
-def characteristic(loop: LinearLoop, tm: float, ts: float, timing: DriverTiming
-                   ) -> Callable[[np.ndarray], np.ndarray]:
-    """det Delta(z) of the sampled loop, vectorized over z (see the module docstring).
+@dataclass(frozen=True)
+class DiscreteLoop:
+    """The sampled loop over one period: X_{n+1} = A X_n + E y_{n-N}, y = C X (eq. S).
 
-    Delta(z) = z I - Phi + Gamma(z) U(z), Gamma_i(z) = g0 z^-l + g1 z^-(l+1), and U(z) the
-    controller: -K_c x_i + ((1 - f) z^-m + f z^-(m+1)) K_c x_j.
+    The slave's samples are counted from n - m_s (the round-trip frame of section 3.2), so that
+    only the master's output reaches the slave late, N = m_m + m_s periods; the rest of the
+    state (both arms, the commands in flight, the previous remote output for the
+    interpolation) is in X.
+    """
+
+    a: np.ndarray
+    e: np.ndarray
+    c: np.ndarray
+    steps: int
+    """N: the round trip in whole periods."""
+    period: float
+
+
+def discrete_loop(loop: LinearLoop, tm: float, ts: float, timing: DriverTiming) -> DiscreteLoop:
+    """Build :class:`DiscreteLoop` from the arms, the gains, the delays and the driver timing.
+
+    X = [x_m, x_s, u_m(n-1..n-l-1), u_s(n-1..n-l-1), y_s(n-1), y_m(n-1)] with L = (l + lambda) h,
+    and the late output is the slave's interpolated remote term y = (1 - f) K_c x_m + f y_m(n-1).
     :raises LmiInputError: a negative or non-finite delay.
     """
-    steps, (lag, _) = _side_steps(loop, tm, ts, timing)
+    (st_m, st_s), (lag, _) = _side_steps(loop, tm, ts, timing)
     kc = pd_gain(loop)
+    nu = 2 * (lag + 1)
+    dim = 8 + 2 * nu + 4
+    ub = (slice(8, 8 + nu), slice(8 + nu, 8 + 2 * nu))
+    prev_s, prev_m = slice(dim - 4, dim - 2), slice(dim - 2, dim)
+    # Rows over [X_n, y_{n-N}]: the master's remote is in the frame now, the slave's N late.
+    width = dim + 2
+    u = np.zeros((2, 2, width))
+    f_s, f_m = st_m.remote[1], st_s.remote[1]
+    u[0][:, :4] = -kc
+    u[0][:, 4:8] = (1.0 - f_s) * kc
+    u[0][:, prev_s] = f_s * np.eye(2)
+    u[1][:, 4:8] = -kc
+    u[1][:, dim:] = np.eye(2)
+    rows = np.zeros((dim, width))
+    for i, st in enumerate((st_m, st_s)):
+        past = [u[i]] + [_pick(ub[i].start + 2 * d, width) for d in range(lag + 1)]
+        rows[4 * i:4 * i + 4, 4 * i:4 * i + 4] = st.phi
+        rows[4 * i:4 * i + 4] += st.g0 @ past[lag] + st.g1 @ past[lag + 1]
+        rows[ub[i]] = np.vstack(past[:lag + 1])
+    rows[prev_s, 4:8] = kc
+    rows[prev_m, :4] = kc
+    c = np.zeros((2, dim))
+    c[:, :4] = (1.0 - f_m) * kc
+    c[:, prev_m] = f_m * np.eye(2)
+    n_steps = st_m.remote[0] + st_s.remote[0]
+    a, e = rows[:, :dim], rows[:, dim:]
+    if n_steps == 0:  # nothing is late: the "delayed" output is the current one
+        a, e = a + e @ c, np.zeros_like(e)
+    return DiscreteLoop(a=a, e=e, c=c, steps=max(n_steps, 1), period=timing.period)
+
+
+def _pick(col: int, width: int) -> np.ndarray:
+    """The 2 x width selection of the pair of columns starting at ``col``."""
+    out = np.zeros((2, width))
+    out[:, col:col + 2] = np.eye(2)
+    return out
+
+
+def characteristic(model: DiscreteLoop) -> Callable[[np.ndarray], np.ndarray]:
+    """det(z I - A - z^-N E C), vectorized over z: z^{N r} times it is the characteristic
+    polynomial of the loop with its delay line written out (degree dim A + N r)."""
+    a, ec, n = model.a, model.e @ model.c, model.steps
+    eye = np.eye(a.shape[0])
 
     def det(z: np.ndarray) -> np.ndarray:
-        z = np.asarray(z, dtype=complex).reshape(-1)
-        zz = z[:, None, None]
-        d = np.zeros((z.size, 8, 8), dtype=complex)
-        for i, st in enumerate(steps):
-            own, other = slice(4 * i, 4 * i + 4), slice(4 - 4 * i, 8 - 4 * i)
-            m, f = st.remote
-            gam = st.g0[None] * zz ** (-lag) + st.g1[None] * zz ** (-lag - 1)
-            gk = gam @ kc[None]
-            d[:, own, own] = zz * np.eye(4) - st.phi[None] + gk
-            d[:, own, other] = -gk * ((1.0 - f) * zz ** (-m) + f * zz ** (-m - 1))
-        return np.asarray(np.linalg.det(d))
+        zz = np.asarray(z, dtype=complex).reshape(-1)[:, None, None]
+        return np.asarray(np.linalg.det(zz * eye - a[None] - zz ** (-n) * ec[None]))
 
     return det
-
-
-def lifted_matrix(loop: LinearLoop, tm: float, ts: float, timing: DriverTiming) -> np.ndarray:
-    """The sampled loop as one discrete system X_{n+1} = A X_n (dense; for short delays).
-
-    X_n = [x_m(t_n), x_s(t_n), past commands u_{i,n-1..n-l-1}, past outputs y_{i,n-1..n-m-1}].
-    Built directly from the update equations, independently of :func:`characteristic`.
-    """
-    steps, (lag, _) = _side_steps(loop, tm, ts, timing)
-    kc = pd_gain(loop)
-    index: dict[tuple[str, int, int], slice] = {}
-    size = 0
-    for key, width in ([(('x', i, 0), 4) for i in range(2)]
-                       + [(('u', i, d), 2) for i in range(2) for d in range(1, lag + 2)]
-                       + [(('y', i, d), 2) for i in range(2)
-                          for d in range(1, steps[1 - i].remote[0] + 2)]):
-        index[key] = slice(size, size + width)
-        size += width
-
-    def pick(key: tuple[str, int, int], mat: np.ndarray) -> np.ndarray:
-        row = np.zeros((mat.shape[0], size))
-        row[:, index[key]] = mat
-        return row
-
-    def y_at(i: int, d: int) -> np.ndarray:
-        return pick(('x', i, 0), kc) if d == 0 else pick(('y', i, d), np.eye(2))
-
-    def u_at(i: int, d: int) -> np.ndarray:
-        if d > 0:
-            return pick(('u', i, d), np.eye(2))
-        m, f = steps[i].remote
-        out = -y_at(i, 0) + (1.0 - f) * y_at(1 - i, m)
-        return out + f * y_at(1 - i, m + 1) if f > 0.0 else out
-
-    a = np.zeros((size, size))
-    for i, st in enumerate(steps):
-        a[index[('x', i, 0)]] = (pick(('x', i, 0), st.phi) + st.g0 @ u_at(i, lag)
-                                 + st.g1 @ u_at(i, lag + 1))
-        for d in range(1, lag + 2):
-            a[index[('u', i, d)]] = u_at(i, d - 1)
-        for d in range(1, steps[1 - i].remote[0] + 2):
-            a[index[('y', i, d)]] = y_at(i, d - 1)
-    return a
 
 
 def _winding(det: Callable[[np.ndarray], np.ndarray], radius: float, points: int) -> int | None:
@@ -225,24 +232,22 @@ def _winding(det: Callable[[np.ndarray], np.ndarray], radius: float, points: int
     return None
 
 
-def sampled_decay_rate(loop: LinearLoop, tm: float, ts: float, timing: DriverTiming, *,
-                       tol: float = RATE_TOL) -> float:
+def sampled_decay_rate(model: DiscreteLoop, *, tol: float = RATE_TOL) -> float:
     """The exact decay rate -ln(rho) / h of the sampled loop, 1/s (negative: unstable).
 
-    rho is the spectral radius of :func:`lifted_matrix`: the loop decays at least at alpha
-    exactly when every root of det Delta lies inside |z| = e^{-alpha h}, i.e. when det Delta
-    turns 8 times along that circle (its polynomial z^{n_b} det Delta has degree n_b + 8).
-    The rate is bisected to ``tol``; -inf beyond a growth of 1e5 1/s. A count that stays
-    ambiguous after refining (a root on the circle) counts as not decaying.
+    rho is the spectral radius of the loop with its delay line written out: the loop decays at
+    least at alpha exactly when every root of its characteristic polynomial lies inside
+    |z| = e^{-alpha h}, i.e. when :func:`characteristic` turns dim A times along that circle
+    (argument principle). The rate is bisected to ``tol``; -inf beyond a growth of 1e5 1/s.
+    A count that stays ambiguous after refining (a root on the circle) counts as not decaying.
     :raises SpectrumError: no bound on the rate below 1e9 1/s.
     """
-    det = characteristic(loop, tm, ts, timing)
-    h = timing.period
-    lag = split_period(timing.latency, h)[0]
-    points = 16 * (split_period(tm, h)[0] + split_period(ts, h)[0] + 2 * lag + 8) + 512
+    det = characteristic(model)
+    h, dim = model.period, model.a.shape[0]
+    points = 16 * (model.steps + 2 * dim) + 512
 
     def decays(alpha: float) -> bool:
-        return _winding(det, math.exp(-alpha * h), points) == 8
+        return _winding(det, math.exp(-alpha * h), points) == dim
 
     lo, hi = _bracket(decays)
     if lo == -math.inf:
