@@ -68,6 +68,9 @@
     lmi:
       min_decay_rate: 0.1           # 1/s; certified when the LMI proves at least this rate
 
+    driver:                         # --arm driver: the driver's rate is timing.publish_rate
+      latency: 0.0005               # s from a measurement to its command acting, net of the prediction
+
     master:
       arm:
         link_masses: [1.5, 1.0]     # m_m1, m_m2, kg

@@ -175,6 +175,8 @@ class TeleopConfig:
     operator: OperatorProfile
     min_decay_rate: float
     safety: SafetyParams
+    driver_latency: float
+    """Actuation latency of the driver loop the certificate assumes, s (driver.latency)."""
     parameters: Mapping[str, ParamValue] = field(repr=False)
     """The flat, validated parameter values this configuration was built from."""
     source: str = '<memory>'
@@ -459,7 +461,7 @@ def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopC
         dt=f['timing.dt'], publish_rate=f['timing.publish_rate'],
         duration=f['scenario.duration'], anchor_mode=anchor_mode, gains=gains,
         operator=operator, min_decay_rate=f['lmi.min_decay_rate'], safety=_safety(p, f),
-        parameters=p, source=source)
+        driver_latency=f['driver.latency'], parameters=p, source=source)
 
 
 def _safety(p: Mapping[str, ParamValue], f: Mapping[str, float]) -> SafetyParams:

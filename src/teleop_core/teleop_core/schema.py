@@ -243,6 +243,12 @@ def _shared() -> list[ParamSpec]:
         ParamSpec('lmi.min_decay_rate', d, 'smallest guaranteed decay rate alpha for which the '
                   'configured delays count as certified', '1/s', low=0.0, low_open=True,
                   high=1e3),
+        # The driver's rate is timing.publish_rate: in driver mode the driver's joint_states are
+        # the samples the channel delays (docs/stability.md, section 10).
+        ParamSpec('driver.latency', d, 'driver mode: latency the certificate assumes from a '
+                  'joint-state measurement to the moment the effort computed from it acts (DDS '
+                  'transit and the driver\'s own latency not covered by the side\'s prediction; '
+                  'arm_sim adds its command_latency to it)', 's', low=0.0, high=1.0),
     ]
     for side in SIDES:
         operator = 'operator' if side == 'master' else 'environment'

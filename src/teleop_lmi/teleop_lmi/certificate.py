@@ -32,6 +32,7 @@ __all__ = [
     'Certificate',
     'MaxDelay',
     'SweepRow',
+    'best_rate',
     'certify',
     'exact_decay_rate',
     'lmi_decay_rate',
@@ -83,27 +84,36 @@ def lmi_decay_rate(loop: LinearLoop, round_trip: float, *, alpha_min: float,
                    ) -> tuple[LmiResult, LmiResult | None]:
     """Solve the sound LMI at alpha_min, then bisect for the best verified rate.
 
-    Returns (result at alpha_min, best verified result) on the round-trip loop.
-
-    The best result comes from a bisection on alpha in [alpha_min, alpha_exact] (or [0, alpha_min]
-    when alpha_min is not proved); it is None when no alpha >= 0 is proved.
+    Returns (result at alpha_min, best verified result) on the round-trip loop (see
+    :func:`best_rate`).
     """
     a, b = loop.round_trip()
     lmi = DecayLmi(order=order)
-    first = lmi.solve(a, b, round_trip, alpha_min)
-    if alpha_exact <= 0.0:
+    return best_rate(lambda alpha: lmi.solve(a, b, round_trip, alpha), alpha_min=alpha_min,
+                     alpha_upper=alpha_exact, steps=steps)
+
+
+def best_rate(solve: Callable[[float], LmiResult], *, alpha_min: float, alpha_upper: float,
+              steps: int = ALPHA_STEPS) -> tuple[LmiResult, LmiResult | None]:
+    """(result at alpha_min, best verified result) of a decay-rate LMI ``solve(alpha)``.
+
+    The best result comes from a bisection on alpha in [alpha_min, alpha_upper] (or [0,
+    alpha_min] when alpha_min is not proved); it is None when no alpha >= 0 is proved.
+    """
+    first = solve(alpha_min)
+    if alpha_upper <= 0.0:
         return first, None
     if first.feasible:
-        lo, hi, best = alpha_min, alpha_exact, first
+        lo, hi, best = alpha_min, alpha_upper, first
     else:
-        zero = lmi.solve(a, b, round_trip, 0.0) if alpha_min > 0 else first
+        zero = solve(0.0) if alpha_min > 0 else first
         if not zero.feasible:
             return first, None
-        lo, hi, best = 0.0, min(alpha_min, alpha_exact), zero
+        lo, hi, best = 0.0, min(alpha_min, alpha_upper), zero
     proved = {lo: best}
 
     def ok(alpha: float) -> bool:
-        res = lmi.solve(a, b, round_trip, alpha)
+        res = solve(alpha)
         if res.feasible:
             proved[alpha] = res
         return res.feasible
@@ -137,6 +147,10 @@ class Certificate:
     rightmost_root: complex | None = None
     equilibrium: tuple[float, float, float, float] | None = None
     paper: PaperResult | None = field(default=None, repr=False)
+    driver_rate: float | None = None
+    """Driver mode (:func:`teleop_lmi.driver.certify_driver`): the driver's rate, Hz."""
+    driver_latency: float | None = None
+    """Driver mode: the actuation latency certified, s."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready view (complex numbers as [re, im])."""

@@ -16,15 +16,14 @@ with the discrete Lyapunov-Krasovskii functional on the delayed output
 whose difference is bounded with Jensen's summation inequality
 :math:`N \sum_{i=n-N}^{n-1} \delta_i^T R \delta_i \ge (y_n - y_{n-N})^T R (y_n - y_{n-N})`;
 that gives eq. SD of :func:`sampled_blocks`. As in :mod:`teleop_lmi.decay_lmi` the system is
-balanced and rotated so that :math:`C = [I_r, 0]`, the problem is compiled once per (n, r)
-(cvxpy DPP) and every certificate is rebuilt and checked in numpy.
+balanced and rotated so that :math:`C = [I_r, 0]`, and every certificate is rebuilt and
+checked in numpy.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 import cvxpy as cp
@@ -70,19 +69,19 @@ def _selectors(n: int, r: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def sampled_blocks(data: _Data, p: np.ndarray, s: np.ndarray, r_mat: np.ndarray) -> np.ndarray:
     """Rebuild eq. SD in numpy from given P, S, R (the verification of a certificate).
 
-    With time in round trips (period 1/N), w_{n+1} = w_n + D xi / N, S and R per unit time:
-    [[Phi0, (P D)^T / sqrt(N), (R C D)^T], [P D / sqrt(N), -P, 0], [R C D, 0, -R]],
-    Phi0 = He(w^T P D) + y^T S y - y_N^T S y_N - (y - y_N)^T R (y - y_N). By Schur complements
-    it is negative definite exactly when N (V_{n+1} - V_n) < 0 for every xi != 0.
+    With time in round trips (period 1/N), w_{n+1} = w_n + D xi / N and S, R per unit time,
+    N (V_{n+1} - V_n) <= xi^T Psi xi with
+    Psi = He(w^T P D) + D^T P D / N + y^T S y - y_N^T S y_N - (y - y_N)^T R (y - y_N)
+    + (C D)^T R (C D); written in differences, so that the O(h) decrease per step is not lost
+    in rounding next to the O(1) terms of P.
     """
     e_w, y_n, y_d = _selectors(data.n, data.r)
     jen = y_n - y_d
     cross = e_w.T @ p @ data.d
-    phi = cross + cross.T + y_n.T @ s @ y_n - y_d.T @ s @ y_d - jen.T @ r_mat @ jen
-    pd, rd = p @ data.d_root, r_mat @ data.d[:data.r]
-    z = np.zeros((data.n, data.r))
-    big = np.block([[phi, pd.T, rd.T], [pd, -p, z], [rd, z.T, -r_mat]])
-    return np.asarray(0.5 * (big + big.T))
+    cd = data.d[:data.r]
+    psi = (cross + cross.T + data.d_root.T @ p @ data.d_root + y_n.T @ s @ y_n
+           - y_d.T @ s @ y_d - jen.T @ r_mat @ jen + cd.T @ r_mat @ cd)
+    return np.asarray(0.5 * (psi + psi.T))
 
 
 class SampledDecayLmi:
@@ -98,39 +97,34 @@ class SampledDecayLmi:
             raise LmiInputError(msg)
         data = _data(model, alpha)
         delay = model.steps * model.period
-        prob, par, var = _problem(data.n, data.r)
-        par['d'].value = data.d
-        par['d_root'].value = data.d_root
+        prob, var = _problem(data)
         status, t = _run(prob, var['t'])
         if t is None:
             return LmiResult(alpha, delay, False, status, None, None)
         p, s, rm = (_sym(var[k].value) for k in ('p', 's', 'r'))
         big = sampled_blocks(data, p, s, rm)
         worst = max(float(np.linalg.eigvalsh(big)[-1]), float(-np.linalg.eigvalsh(p)[0]),
-                    float(-np.linalg.eigvalsh(s)[0]))
+                    float(-np.linalg.eigvalsh(s)[0]), float(-np.linalg.eigvalsh(rm)[0]))
         ok = status == cp.OPTIMAL and t > EPS and worst < 0.0
         return LmiResult(alpha, delay, ok, status, t, worst)
 
 
-Compiled = tuple[cp.Problem, dict[str, cp.Parameter], dict[str, Any]]
-
-
-@lru_cache(maxsize=8)
-def _problem(n: int, r: int) -> Compiled:
+def _problem(data: _Data) -> tuple[cp.Problem, dict[str, Any]]:
+    """Eq. SD with the data as constants: it is affine in (P, S, R) without Schur blocks,
+    so the semidefinite cone stays (n + r) wide (the solver's cost grows with its sixth power).
+    """
+    n, r = data.n, data.r
     e_w, y_n, y_d = _selectors(n, r)
     p = cp.Variable((n, n), symmetric=True)
     s = cp.Variable((r, r), symmetric=True)
     rm = cp.Variable((r, r), symmetric=True)
     t = cp.Variable()
-    d, d_root = cp.Parameter((n, n + r)), cp.Parameter((n, n + r))
     jen = y_n - y_d
-    cross = e_w.T @ p @ d
-    phi = cross + cross.T + y_n.T @ s @ y_n - y_d.T @ s @ y_d - jen.T @ rm @ jen
-    pd, rd = p @ d_root, rm @ d[:r]
-    z = np.zeros((n, r))
-    big = cpx.bmat([[phi, pd.T, rd.T], [pd, -p, z], [rd, z.T, -rm]])
-    big = 0.5 * (big + big.T)
-    cons = [big << -t * np.eye(big.shape[0]), p >> t * np.eye(n), s >> 0,
+    cross = e_w.T @ p @ data.d
+    cd = data.d[:r]
+    psi = (cross + cross.T + data.d_root.T @ p @ data.d_root + y_n.T @ s @ y_n
+           - y_d.T @ s @ y_d - jen.T @ rm @ jen + cd.T @ rm @ cd)
+    psi = 0.5 * (psi + psi.T)
+    cons = [psi << -t * np.eye(n + r), p >> t * np.eye(n), s >> 0, rm >> 0,
             cpx.trace(p) + cpx.trace(s) + cpx.trace(rm) == 1.0]
-    prob = cp.Problem(cp.Maximize(t), cons)
-    return prob, {'d': d, 'd_root': d_root}, {'p': p, 's': s, 'r': rm, 't': t}
+    return cp.Problem(cp.Maximize(t), cons), {'p': p, 's': s, 'r': rm, 't': t}

@@ -33,6 +33,7 @@ __all__ = [
     'DiscreteLoop',
     'DriverTiming',
     'characteristic',
+    'decays_at',
     'discrete_loop',
     'open_loop',
     'pd_gain',
@@ -192,7 +193,24 @@ def discrete_loop(loop: LinearLoop, tm: float, ts: float, timing: DriverTiming) 
     a, e = rows[:, :dim], rows[:, dim:]
     if n_steps == 0:  # nothing is late: the "delayed" output is the current one
         a, e = a + e @ c, np.zeros_like(e)
-    return DiscreteLoop(a=a, e=e, c=c, steps=max(n_steps, 1), period=timing.period)
+    keep = _used(a, c)
+    return DiscreteLoop(a=a[np.ix_(keep, keep)], e=e[keep], c=c[:, keep],
+                        steps=max(n_steps, 1), period=timing.period)
+
+
+def _used(a: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Indices of the states that reach the dynamics or the output.
+
+    A state no other state and no output reads (the previous remote sample without
+    interpolation, the oldest command with a latency of whole periods) only adds a root at
+    z = 0: dropping it changes no decay rate and keeps the LMI small.
+    """
+    keep = np.arange(a.shape[0])
+    while True:
+        read = np.any(a[np.ix_(keep, keep)] != 0.0, axis=0) | np.any(c[:, keep] != 0.0, axis=0)
+        if read.all():
+            return keep
+        keep = keep[read]
 
 
 def _pick(col: int, width: int) -> np.ndarray:
@@ -232,22 +250,32 @@ def _winding(det: Callable[[np.ndarray], np.ndarray], radius: float, points: int
     return None
 
 
+def decays_at(model: DiscreteLoop, alpha: float,
+              det: Callable[[np.ndarray], np.ndarray] | None = None) -> bool:
+    """Whether the sampled loop decays at least at ``alpha`` (1/s), exactly (root count).
+
+    Every root of the loop's characteristic polynomial is inside |z| = e^{-alpha h} exactly
+    when :func:`characteristic` turns dim A times along that circle (argument principle); a
+    count that stays ambiguous (a root on the circle) counts as not decaying.
+    """
+    det = characteristic(model) if det is None else det
+    points = 16 * (model.steps + 2 * model.a.shape[0]) + 512
+    radius = math.exp(-alpha * model.period)
+    return _winding(det, radius, points) == model.a.shape[0]
+
+
 def sampled_decay_rate(model: DiscreteLoop, *, tol: float = RATE_TOL) -> float:
     """The exact decay rate -ln(rho) / h of the sampled loop, 1/s (negative: unstable).
 
-    rho is the spectral radius of the loop with its delay line written out: the loop decays at
-    least at alpha exactly when every root of its characteristic polynomial lies inside
-    |z| = e^{-alpha h}, i.e. when :func:`characteristic` turns dim A times along that circle
-    (argument principle). The rate is bisected to ``tol``; -inf beyond a growth of 1e5 1/s.
-    A count that stays ambiguous after refining (a root on the circle) counts as not decaying.
+    rho is the spectral radius of the loop with its delay line written out; the rate is
+    bisected to ``tol`` with :func:`decays_at` (so it is never above the true rate), -inf
+    beyond a growth of 1e5 1/s.
     :raises SpectrumError: no bound on the rate below 1e9 1/s.
     """
     det = characteristic(model)
-    h, dim = model.period, model.a.shape[0]
-    points = 16 * (model.steps + 2 * dim) + 512
 
     def decays(alpha: float) -> bool:
-        return _winding(det, math.exp(-alpha * h), points) == dim
+        return decays_at(model, alpha, det)
 
     lo, hi = _bracket(decays)
     if lo == -math.inf:
