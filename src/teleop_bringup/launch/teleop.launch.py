@@ -55,7 +55,7 @@ def _nodes(context: Any) -> list[Any]:
     gains = arg['gains'] or None
     duration = float(arg['duration']) if arg['duration'] else None
     config = load_config(arg['config'], gains=gains, duration=duration)
-    gate = certify_config(config)
+    gate = certify_config(config, arm=arg['arm'])
     if not gate.certified and arg['force'].lower() not in ('1', 'true', 'yes'):
         raise NotCertifiedError(f'the configured delays are not certified: {gate.message} '
                                 '(force:=true to run)')

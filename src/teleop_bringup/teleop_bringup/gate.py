@@ -1,7 +1,9 @@
 """The LMI gate of a run: certify the configured delays before any node starts.
 
-``teleop_lmi.certify(config, condition='sound')`` decides; an uncertified run starts only when
-forced, and then carries a loud warning, also stored in the bag's ``custom_data``.
+``teleop_lmi.certify(config, condition='sound')`` decides a sim run, and
+``teleop_lmi.certify_driver`` a ``--arm driver`` run (the loop sampled at the driver's rate, with
+``driver.latency`` plus what the simulated arm adds); an uncertified run starts only when forced,
+and then carries a loud warning, also stored in the bag's ``custom_data``.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from teleop_core.topics import (
     CUSTOM_WARNING,
     run_metadata,
 )
-from teleop_lmi import certify
+from teleop_lmi import certify, certify_driver
 
 __all__ = ['Gate', 'certify_config', 'forced_warning', 'run_custom_data']
 
@@ -35,12 +37,18 @@ class Gate:
         return self.message if self.message.startswith(lead) else f'{lead}: {self.message}'
 
 
-def certify_config(config: TeleopConfig) -> Gate:
-    """Certify the configured delays with the sound LMI.
+def certify_config(config: TeleopConfig, arm: str = 'sim', arm_latency: float = 0.0) -> Gate:
+    """Certify the configured delays with the sound LMI, for the arm backend ``arm``.
 
-    :raises ConfigError: the configuration has no equilibrium to certify (EquilibriumError).
+    ``driver``: the sampled loop at ``timing.publish_rate`` with ``driver.latency`` +
+    ``arm_latency`` (the command latency the launcher gives the simulated arms).
+    :raises ConfigError: the configuration has no equilibrium to certify (EquilibriumError),
+        or ``arm_latency`` is negative or not finite (LmiInputError).
     """
-    cert = certify(config, condition='sound')
+    if arm == 'driver':
+        cert = certify_driver(config, latency_s=config.driver_latency + arm_latency)
+    else:
+        cert = certify(config, condition='sound')
     return Gate(bool(cert.certified), str(cert.message))
 
 

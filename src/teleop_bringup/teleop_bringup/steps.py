@@ -104,7 +104,7 @@ def prepare(args: argparse.Namespace) -> Prepared:
     _check_duration(config.duration)
     check_node_sections(args.config)
     profile, why = resolve_dds_profile(args.dds_profile, args.config, os.environ)
-    gate = certify_config(config)
+    gate = certify_config(config, arm=args.arm, arm_latency=args.arm_latency)
     print(f'LMI gate: {gate.verdict}')
     if not gate.certified:
         if not args.force:

@@ -45,15 +45,14 @@ __all__ = [
     'sweep',
 ]
 
-_LAZY = {name: 'teleop_lmi.certificate'
-         for name in ('Certificate', 'MaxDelay', 'SweepRow', 'certify', 'max_delay', 'sweep')}
-_LAZY.update({name: 'teleop_lmi.driver'
-              for name in ('DriverLimits', 'certify_driver', 'driver_limits')})
+_LAZY = dict.fromkeys(('Certificate', 'MaxDelay', 'SweepRow', 'certify', 'max_delay', 'sweep'),
+                      'teleop_lmi.certificate')
+_LAZY.update(dict.fromkeys(('DriverLimits', 'certify_driver', 'driver_limits'),
+                           'teleop_lmi.driver'))
 
 
 def __getattr__(name: str) -> Any:
-    """Load a name of :mod:`teleop_lmi.certificate` or :mod:`teleop_lmi.driver` on first
-    access (PEP 562)."""
+    """Load a name of :mod:`teleop_lmi.certificate` or :mod:`teleop_lmi.driver` on first use."""
     if name not in _LAZY:
         msg = f'module {__name__!r} has no attribute {name!r}'
         raise AttributeError(msg)

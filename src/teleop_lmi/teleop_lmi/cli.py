@@ -2,7 +2,11 @@
 
 Subcommands (all take ``--config``, ``--gains NAME``, ``--set name=value`` and ``--json``):
 
-* ``certify [--condition sound|paper]``: exit 0 certified, 1 not certified, 2 bad input;
+* ``certify [--condition sound|paper] [--arm driver [--rate HZ] [--latency S]]``: exit 0
+  certified, 1 not certified, 2 bad input; ``--arm driver`` certifies the loop sampled at the
+  driver's rate (default ``timing.publish_rate``) with its latency (default ``driver.latency``);
+* ``driver-limits [--rate HZ] [--latency S]``: at that driver, which presets pass and the
+  largest certified k of each; for the gains, the slowest rate and the largest latency;
 * ``sweep --delays 0.05,0.1,...``: per delay (T_m = T_s), the paper condition's verdict, the LMI
   alpha and the exact alpha, next to tab:LMI_feasibility where the delay is one of its rows;
 * ``max-delay``: the largest T_m = T_s with decay rate >= lmi.min_decay_rate, LMI and exact;
@@ -16,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -43,8 +48,18 @@ def _parser() -> argparse.ArgumentParser:
                         help='Legendre order N of the sound LMI (default: %(default)s, Wirtinger)')
     parser = argparse.ArgumentParser(prog='teleop-lmi', description=__doc__.split('\n')[0])
     sub = parser.add_subparsers(dest='command', required=True)
-    cert = sub.add_parser('certify', parents=[common], help='certify the configured delays')
+    driver = argparse.ArgumentParser(add_help=False)
+    driver.add_argument('--rate', type=float, default=None, metavar='HZ',
+                        help='driver rate, Hz (default: timing.publish_rate)')
+    driver.add_argument('--latency', type=float, default=None, metavar='S',
+                        help='driver actuation latency, s (default: driver.latency)')
+    cert = sub.add_parser('certify', parents=[common, driver],
+                          help='certify the configured delays')
     cert.add_argument('--condition', choices=('sound', 'paper'), default='sound')
+    cert.add_argument('--arm', choices=('sim', 'driver'), default='sim',
+                      help="'driver': the loop sampled at the driver's rate and latency")
+    sub.add_parser('driver-limits', parents=[common, driver],
+                   help='presets, largest k, slowest rate and largest latency of the driver')
     sw = sub.add_parser('sweep', parents=[common], help='paper / LMI / exact per delay')
     sw.add_argument('--delays', default=','.join(f'{row[0]:g}' for row in PAPER_TABLE),
                     help='comma-separated one-way delays T_m = T_s, s (default: the rows of '
@@ -79,29 +94,80 @@ def _emit(payload: dict[str, Any], text: str, as_json: bool) -> None:
     sys.stdout.write((json.dumps(payload, indent=2) if as_json else text) + '\n')
 
 
-def _cmd_certify(cfg: TeleopConfig, args: argparse.Namespace) -> int:
-    from teleop_lmi.certificate import certify
+def _check_driver_args(args: argparse.Namespace, driver: bool) -> None:
+    """Refuse driver options outside driver mode and bad values before the solvers load."""
+    given = [name for name in ('rate', 'latency') if getattr(args, name) is not None]
+    if given and not driver:
+        verb = 'needs' if len(given) == 1 else 'need'
+        msg = f"--{' and --'.join(given)} {verb} --arm driver"
+        raise ConfigError(msg)
+    for name, low_open in (('rate', True), ('latency', False)):
+        val = getattr(args, name)
+        if val is not None and not (math.isfinite(val) and (val > 0.0 if low_open
+                                                            else val >= 0.0)):
+            bound = '> 0 Hz' if low_open else '>= 0 s'
+            msg = f'--{name} must be finite and {bound}, got {val!r}'
+            raise ConfigError(msg)
 
-    cert = certify(cfg, condition=args.condition, order=args.order)
+
+def _cmd_certify(cfg: TeleopConfig, args: argparse.Namespace) -> int:
+    driver = args.arm == 'driver'
+    _check_driver_args(args, driver)
+    if driver and args.condition != 'sound':
+        msg = '--arm driver has only the sound condition'
+        raise ConfigError(msg)
+    from teleop_lmi.certificate import certify
+    from teleop_lmi.driver import certify_driver
+
+    cert = (certify_driver(cfg, args.rate, args.latency) if driver
+            else certify(cfg, condition=args.condition, order=args.order))
     payload = cert.to_dict()
     payload.pop('paper', None)
     if cert.paper is not None:
         payload['paper'] = dict(vars(cert.paper))
     lines = [
-        f'condition        {cert.condition}',
+        f'condition        {cert.condition}' + (' (sampled driver loop)' if driver else ''),
         f'gains            {cert.gains}',
         f'delays           T_m = {cert.forward_delay:g} s, T_s = {cert.backward_delay:g} s',
+    ]
+    if driver:
+        lines.append(f'driver           {cert.driver_rate:g} Hz, latency '
+                     f'{(cert.driver_latency or 0.0) * 1e3:g} ms')
+    lines += [
         f'required alpha   {cert.min_decay_rate:g} 1/s',
         f'certified alpha  {_fmt(cert.alpha_lmi)} 1/s',
         f'exact alpha      {_fmt(cert.alpha_exact)} 1/s',
         f'solver status    {cert.solver_status}',
         f'verified max eig {_fmt(cert.verified_max_eig, ".3e")}',
-        f'loop gain peak   {_fmt(cert.loop_gain_peak, ".4f")} (delay-independent stability: '
-        f'{cert.delay_independent})',
-        cert.message,
     ]
+    if not driver:
+        lines.append(f'loop gain peak   {_fmt(cert.loop_gain_peak, ".4f")} (delay-independent '
+                     f'stability: {cert.delay_independent})')
+    lines.append(cert.message)
     _emit(payload, '\n'.join(lines), args.json)
     return EXIT_OK if cert.certified else EXIT_NOT_CERTIFIED
+
+
+def _cmd_driver_limits(cfg: TeleopConfig, args: argparse.Namespace) -> int:
+    _check_driver_args(args, True)
+    from teleop_lmi.driver import driver_limits
+
+    res = driver_limits(cfg, args.rate, args.latency)
+    lines = [f'driver {res.rate:g} Hz, latency {res.latency * 1e3:g} ms, T_m = '
+             f'{cfg.forward_delay:g} s, T_s = {cfg.backward_delay:g} s, required decay rate '
+             f'{cfg.min_decay_rate:g} 1/s']
+    lines += [f'  {g:<9} {"certified" if ok else "NOT certified"}'
+              for g, ok in res.presets.items()]
+    lines.append(f'  largest certified k {_fmt(res.max_k)} N m s/rad (for any a: the linear '
+                 'loop has no a)')
+    rates = ', '.join(f'{r:.4g} {"ok" if ok else "NO"}' for r, ok in res.rates.items())
+    lat = 'none' if res.max_latency is None else f'{res.max_latency * 1e3:.3g} ms'
+    lines += [f'gains {res.gains} at {res.latency * 1e3:g} ms, admissible rates (Hz): {rates}',
+              f'  slowest certified rate {_fmt(res.min_rate)} Hz',
+              f'gains {res.gains} at {res.rate:g} Hz: largest certified latency {lat} '
+              '(0.05 ms grid)']
+    _emit(res.to_dict(), '\n'.join(lines), args.json)
+    return EXIT_OK
 
 
 def _cmd_sweep(cfg: TeleopConfig, args: argparse.Namespace) -> int:
@@ -160,7 +226,7 @@ def _cmd_simcheck(cfg: TeleopConfig, args: argparse.Namespace) -> int:
 
 
 _COMMANDS = {'certify': _cmd_certify, 'sweep': _cmd_sweep, 'max-delay': _cmd_max_delay,
-             'simcheck': _cmd_simcheck}
+             'simcheck': _cmd_simcheck, 'driver-limits': _cmd_driver_limits}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

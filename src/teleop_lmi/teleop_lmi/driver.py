@@ -5,7 +5,7 @@
 :mod:`teleop_lmi.sampled_lmi` proves at least ``min_decay_rate``, verified in numpy); the exact
 rate is the sampled loop's (:mod:`teleop_lmi.sampled_loop`). :func:`driver_limits` answers the
 design questions: which presets pass, the largest certified k, the slowest driver rate and the
-largest latency (bisections on the certificate, docs/stability.md section 10.5).
+largest latency (scans and a bisection on the certificate, docs/stability.md section 10.5).
 """
 
 from __future__ import annotations
@@ -31,12 +31,14 @@ from teleop_lmi.sampled_loop import (
 
 __all__ = ['DriverLimits', 'certify_driver', 'driver_limits', 'driver_passes']
 
-RATE_RANGE = (10.0, 20000.0)
-"""Driver rates the slowest-rate search looks at, Hz."""
-LATENCY_CAP = 0.02
-"""Largest latency the largest-latency search looks at, s."""
-SEARCH_STEPS = 8
-"""Bisection steps of each search (rate: on log rate; latency and k: linear)."""
+MIN_RATE = 250.0
+"""Slowest driver rate the rate scan looks at, Hz."""
+LATENCY_STEP = 5e-5
+"""Grid of the latency scan, s."""
+LATENCY_CAP = 0.005
+"""Largest latency the latency scan looks at, s."""
+K_STEPS = 10
+"""Bisection steps of the largest-k search, on [0, 8 max preset k]."""
 
 
 def _timing(config: TeleopConfig, rate_hz: float | None, latency_s: float | None
@@ -126,40 +128,55 @@ class DriverLimits:
     latency: float
     presets: dict[str, bool]
     """Each preset certified at (rate, latency)."""
-    max_k: dict[str, float | None]
-    """Per preset, the largest certified k with its own a (k is all the linear loop sees)."""
-    min_rate: float | None
-    """Slowest certified driver rate for the configured gains at ``latency``, Hz."""
+    max_k: float | None
+    """Largest certified k at (rate, latency) (k is all of the gains the linear loop sees:
+    the same for every preset's a), to 1/2^K_STEPS of the search range."""
+    rates: dict[float, bool]
+    """The rates timing.publish_rate can take (1 / (j dt)) from 1 / dt down to MIN_RATE, each
+    certified or not, for the configured gains at ``latency``."""
     max_latency: float | None
-    """Largest certified latency for the configured gains at ``rate``, s."""
+    """Largest latency such that every latency up to it on the LATENCY_STEP grid is
+    certified, for the configured gains at ``rate``, s."""
+
+    @property
+    def min_rate(self) -> float | None:
+        """Slowest certified admissible rate, Hz (faster ones need not all pass)."""
+        ok = [r for r, passed in self.rates.items() if passed]
+        return min(ok) if ok else None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready view."""
-        return asdict(self)
+        out = asdict(self)
+        out['rates'] = [[r, ok] for r, ok in self.rates.items()]
+        out['min_rate'] = self.min_rate
+        return out
 
 
 def driver_limits(config: TeleopConfig, rate_hz: float | None = None,
-                  latency_s: float | None = None, *, steps: int = SEARCH_STEPS
-                  ) -> DriverLimits:
-    """Presets, largest k, slowest rate and largest latency the certificate passes.
+                  latency_s: float | None = None) -> DriverLimits:
+    """Presets, largest k, admissible rates and largest latency the certificate passes.
 
-    Each search bisects :func:`driver_passes` and assumes the verdict changes once along it
-    (smaller k, faster driver, shorter latency pass; docs/stability.md 10.5 shows the grid).
+    The rates and latencies are scanned on grids (latency: from 0 until the first refusal),
+    not bisected: the LMI's conservatism depends on the latency's fraction of a period, so its
+    verdict need not change only once along the rate. k is bisected.
     :raises LmiInputError: bad rate or latency.
     """
     timing = _timing(config, rate_hz, latency_s)
     rate, lat = timing.rate, timing.latency
     presets = {g: _passes(config.with_overrides(gains=g), rate, lat) for g in GAIN_PRESETS}
-    max_k = {g: _max_k(config.with_overrides(gains=g), rate, lat, steps) for g in GAIN_PRESETS}
-
-    def at_rate(x: float) -> bool:
-        return _passes(config, math.exp(x), lat)
-
-    lo, hi = (math.log(v) for v in RATE_RANGE)
-    slow = _boundary(at_rate, hi, lo, steps)
-    fast_lat = _boundary(lambda x: _passes(config, rate, x), 0.0, LATENCY_CAP, steps)
-    return DriverLimits(config.gains, rate, lat, presets, max_k,
-                        None if slow is None else math.exp(slow), fast_lat)
+    top = 8.0 * max(config.with_overrides(gains=g).controller.k for g in GAIN_PRESETS)
+    key = f'gain_presets.{config.gains}.k'
+    max_k = _boundary(lambda k: _passes(config.with_overrides(**{key: k}), rate, lat),
+                      top / 2 ** K_STEPS, top, K_STEPS)
+    rates: dict[float, bool] = {}
+    for j in range(1, math.floor(1.0 / (MIN_RATE * config.dt)) + 1):
+        rates[1.0 / (j * config.dt)] = _passes(config, 1.0 / (j * config.dt), lat)
+    max_lat = None
+    for i in range(round(LATENCY_CAP / LATENCY_STEP) + 1):
+        if not _passes(config, rate, i * LATENCY_STEP):
+            break
+        max_lat = i * LATENCY_STEP
+    return DriverLimits(config.gains, rate, lat, presets, max_k, rates, max_lat)
 
 
 def _passes(config: TeleopConfig, rate: float, latency: float) -> bool:
@@ -169,21 +186,12 @@ def _passes(config: TeleopConfig, rate: float, latency: float) -> bool:
         return False  # no equilibrium to linearize about: nothing is certified
 
 
-def _max_k(config: TeleopConfig, rate: float, latency: float, steps: int) -> float | None:
-    """Largest certified k of the configured preset (its a kept), up to 8 times its k."""
-    key = f'gain_presets.{config.gains}.k'
-    k0 = config.controller.k
-
-    def ok(k: float) -> bool:
-        return _passes(config.with_overrides(**{key: k}), rate, latency)
-
-    return _boundary(ok, 0.01 * k0, 8.0 * k0, steps)
-
-
 def _boundary(ok: Callable[[float], bool], good: float, bad: float, steps: int
               ) -> float | None:
-    """The last point with ``ok`` between ``good`` and ``bad`` (either order) after ``steps``
-    halvings; None when ``good`` fails, ``bad`` itself when it passes."""
+    """The last point with ``ok`` between ``good`` and ``bad`` after ``steps`` halvings.
+
+    None when ``good`` fails, ``bad`` itself when it passes.
+    """
     if not ok(good):
         return None
     if ok(bad):

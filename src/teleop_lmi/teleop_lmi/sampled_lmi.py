@@ -110,8 +110,10 @@ class SampledDecayLmi:
 
 
 def _problem(data: _Data) -> tuple[cp.Problem, dict[str, Any]]:
-    """Eq. SD with the data as constants: it is affine in (P, S, R) without Schur blocks,
-    so the semidefinite cone stays (n + r) wide (the solver's cost grows with its sixth power).
+    """Eq. SD with the data as constants.
+
+    It is affine in (P, S, R) without Schur blocks, so the semidefinite cone stays (n + r) wide
+    (the solver's cost grows with about the sixth power of that width).
     """
     n, r = data.n, data.r
     e_w, y_n, y_d = _selectors(n, r)

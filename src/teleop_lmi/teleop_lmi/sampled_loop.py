@@ -221,8 +221,11 @@ def _pick(col: int, width: int) -> np.ndarray:
 
 
 def characteristic(model: DiscreteLoop) -> Callable[[np.ndarray], np.ndarray]:
-    """det(z I - A - z^-N E C), vectorized over z: z^{N r} times it is the characteristic
-    polynomial of the loop with its delay line written out (degree dim A + N r)."""
+    """det(z I - A - z^-N E C), vectorized over z.
+
+    z^{N r} times it is the characteristic polynomial of the loop with its delay line written
+    out (degree dim A + N r).
+    """
     a, ec, n = model.a, model.e @ model.c, model.steps
     eye = np.eye(a.shape[0])
 
@@ -261,7 +264,7 @@ def decays_at(model: DiscreteLoop, alpha: float,
     det = characteristic(model) if det is None else det
     points = 16 * (model.steps + 2 * model.a.shape[0]) + 512
     radius = math.exp(-alpha * model.period)
-    return _winding(det, radius, points) == model.a.shape[0]
+    return bool(_winding(det, radius, points) == model.a.shape[0])
 
 
 def sampled_decay_rate(model: DiscreteLoop, *, tol: float = RATE_TOL) -> float:
