@@ -103,7 +103,9 @@ def test_a_running_system_uses_exactly_what_the_policy_allows(tmp_path: Path, ke
     allowed = _parsed(POLICIES[arm].read_text(encoding='utf-8'))
     launcher = Proc('launcher', launcher_argv(
         '--config', str(CONFIG), '--duration', '4', '--bag', str(tmp_path / 'bag'),
-        '--domain-id', str(domain), '--arm', arm), tmp_path / 'launcher.log')
+        '--domain-id', str(domain), '--arm', arm,
+        # driver mode: low is the preset the driver certificate passes at 1 kHz
+        *(['--gains', 'low'] if arm == 'driver' else [])), tmp_path / 'launcher.log')
     with probe(domain) as pr, processes([launcher], domain):
         launcher.wait_for_output('running for', 60.0)
         time.sleep(1.0)

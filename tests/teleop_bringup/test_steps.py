@@ -102,8 +102,9 @@ def test_start_gives_every_node_its_domain_packages_and_priority(
     monkeypatch.setattr(NodeProcess, 'pid', 1234)
     monkeypatch.setattr(steps, 'warm_kernels', lambda config: None)
     monkeypatch.delenv(RANGE_ENV, raising=False)
+    # low: the preset the driver certificate passes at the default 1 kHz driver
     prep = steps.prepare(parse_args(['--config', str(CONFIG), '--domain-id', '17',
-                                     '--arm', 'driver']))
+                                     '--arm', 'driver', '--gains', 'low']))
     started = steps.start(prep)
     out = capsys.readouterr().out
     assert f'starting {len(started.procs)} nodes on ROS_DOMAIN_ID=17' in out
