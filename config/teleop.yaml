@@ -41,6 +41,8 @@
     timing:
       dt: 0.00025                   # s; RK4 step and controller period (4 kHz), see docs/paper.md
       publish_rate: 1000.0          # Hz; joint_states of each side, the samples the channel delays
+      reconstruction: interpolate   # between remote samples: interpolate | zoh (docs/sampled_link.md)
+      reconstruction_tau: 0.0       # s; filter1/filter2 only
 
     scenario:
       duration: 25.0                # s

@@ -15,8 +15,12 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from teleop_channel.channel_node import delivery_pins
+from teleop_core.config import load_config
 from teleop_runtime.cdr import JointStateCodec, decode_joint_state
-from tests.ros_harness import Proc, node_argv, probe, processes
+from tests.ros_harness import CONFIG, Proc, node_argv, probe, processes
+
+LEAD = load_config(CONFIG).reconstruction_lead
+"""The channel delivers this much before the delay: the receiver interpolates one period late."""
 
 pytestmark = pytest.mark.ros
 
@@ -76,9 +80,9 @@ def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) 
         stamps = np.array([decode_joint_state(d)[0] for d in out.data[:200]])
         assert list(stamps) == sent[:200]  # original stamps, same order, nothing lost
         delay = (np.array(out.times[:200]) - stamps) * 1e-9
-        assert abs(np.median(delay) - 0.05) < 1e-3
+        assert abs(np.median(delay) - (0.05 - LEAD)) < 1e-3
         bstamps = np.array([decode_joint_state(d)[0] for d in back.data[:200]])
-        assert abs(np.median((np.array(back.times[:200]) - bstamps) * 1e-9) - 0.02) < 1e-3
+        assert abs(np.median((np.array(back.times[:200]) - bstamps) * 1e-9) - (0.02 - LEAD)) < 1e-3
 
         ok, reason = _set(pr, 'channel.forward_delay', -1.0)
         assert not ok
@@ -90,7 +94,7 @@ def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) 
         stamps = np.array([decode_joint_state(d)[0] for d in out.data[200:300]])
         assert np.all(np.diff(stamps) > 0)
         delay = (np.array(out.times[200:300]) - stamps) * 1e-9
-        assert abs(np.median(delay) - 0.1) < 1e-3
+        assert abs(np.median(delay) - (0.1 - LEAD)) < 1e-3
         code = channel.stop()
     assert code == 0, channel.output()
     log = channel.output()
@@ -185,5 +189,7 @@ def test_a_runtime_delay_update_goes_through_the_certificate(tmp_path: Path, all
     stats = json.loads(stats_file.read_text())
     assert len(stats['uncertified_updates']) == allow
     assert stats['forward']['delay_ms'] == pytest.approx(1000.0 if allow else 120.0)
+    # The line delivers one sample period early (the receiver interpolates one period late).
+    assert stats['forward']['line_delay_ms'] == pytest.approx(999.0 if allow else 119.0)
     if allow:
         assert 'uncertified delay update accepted' in channel.output()

@@ -63,8 +63,9 @@ def test_metrics_from_the_bag_equal_the_simulator(run: SimResult, bag: Path) -> 
     assert ours.keys() == ref.keys()
     for key, value in ref.items():
         assert ours[key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
-    for key, delay in (('to_slave', run.config.forward_delay),
-                       ('to_master', run.config.backward_delay)):
+    # What the channel delivered: the delay less the reconstruction's lead.
+    for key, delay in (('to_slave', run.config.line_delay_to('slave')),
+                       ('to_master', run.config.line_delay_to('master'))):
         d = report.delays[key]
         assert d.median_ms == d.max_ms == d.min_ms == pytest.approx(delay * 1e3)
     assert report.remote_lost == {'master': 0, 'slave': 0}

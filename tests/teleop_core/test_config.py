@@ -77,8 +77,30 @@ def test_bad_values_name_the_key_the_bound_and_the_value(config: TeleopConfig, n
 
 
 def test_values_at_the_bounds_pass(config: TeleopConfig) -> None:
-    c = config.with_overrides(**{'channel.forward_delay': 0.0, 'controller.theta_hat0': 0.0})
+    c = config.with_overrides(**{'channel.forward_delay': 0.0, 'controller.theta_hat0': 0.0,
+                                 'timing.reconstruction': 'zoh'})
     assert c.forward_delay == 0.0
+
+
+def test_interpolation_needs_a_delay_of_one_sample_period(config: TeleopConfig) -> None:
+    """Both sides of the bound: one period (1 ms at 1 kHz) passes, just below is refused."""
+    c = config.with_overrides(**{'channel.forward_delay': 0.001})
+    assert c.line_delay_to('slave') == 0.0
+    assert c.line_delay_to('master') == pytest.approx(c.backward_delay - 0.001)
+    with pytest.raises(ConfigError, match=r"'channel.backward_delay' = 0.0009 s is shorter than "
+                                          r"one sample period .* 'zoh' below one period"):
+        config.with_overrides(**{'channel.backward_delay': 0.0009})
+    zoh = config.with_overrides(**{'timing.reconstruction': 'zoh'})
+    assert zoh.line_delay_to('slave') == zoh.forward_delay  # no lead without interpolation
+
+
+def test_a_filter_reconstruction_needs_a_time_constant(config: TeleopConfig) -> None:
+    with pytest.raises(ConfigError, match=r"'timing.reconstruction_tau' = 0 s must be > 0 with "
+                                          r"'timing.reconstruction' = 'filter1'"):
+        config.with_overrides(**{'timing.reconstruction': 'filter1'})
+    c = config.with_overrides(**{'timing.reconstruction': 'filter1',
+                                 'timing.reconstruction_tau': 0.002})
+    assert c.reconstruction_lead == 0.0
 
 
 def test_unknown_and_missing_keys(config: TeleopConfig) -> None:

@@ -100,7 +100,7 @@ def test_stamp_must_be_strictly_later_than_the_last() -> None:
 def test_remote_gate_age_is_the_delay_plus_the_timeout(config: TeleopConfig) -> None:
     """A 2.1 s old sample after an outage is stale; one just within delay + timeout is not."""
     gate = remote_state_gate(config, Side.SLAVE)
-    limit_ns = round((config.forward_delay + config.safety.remote_timeout) * 1e9)
+    limit_ns = round((config.line_delay_to(Side.SLAVE) + config.safety.remote_timeout) * 1e9)
     now = 100_000 * MS
     assert gate.check_state(now - limit_ns - 1, now, [0.0, 0.0], [0.0, 0.0]) is Reason.STALE
     assert gate.check_state(now - 2100 * MS, now, [0.0, 0.0], [0.0, 0.0]) is Reason.STALE

@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from teleop_core.config import TeleopConfig
-from teleop_core.sim import simulate
+from teleop_core.config import TeleopConfig, load_config
+from teleop_core.sim import SimResult, simulate
+
+from ..conftest import DEFAULT_CONFIG
 
 
 def _max_abs_e1_after(result: object, t0: float) -> float:
@@ -51,7 +53,8 @@ def test_results_stable_under_step_refinement(config: TeleopConfig) -> None:
 def test_zero_delay_is_symmetric_and_faster(config: TeleopConfig) -> None:
     base = simulate(config.with_overrides(**{'scenario.duration': 6.0}))
     no_delay = simulate(config.with_overrides(**{
-        'scenario.duration': 6.0, 'channel.forward_delay': 0.0, 'channel.backward_delay': 0.0}))
+        'scenario.duration': 6.0, 'channel.forward_delay': 0.0, 'channel.backward_delay': 0.0,
+        'timing.reconstruction': 'zoh'}))  # interpolation needs a delay of one period
     assert no_delay.metrics.mean_abs_e1 < base.metrics.mean_abs_e1
 
 
@@ -68,3 +71,32 @@ def test_a_run_longer_than_the_log_bound_is_refused_up_front(config: TeleopConfi
         check_size(too_long)
     with pytest.raises(ConfigError, match='offline bound'):
         simulate(config.with_overrides(**{'scenario.duration': 1e6}))
+
+
+def _saturated_after(result: SimResult, t0: float) -> float:
+    """Share of published samples after ``t0`` with a saturated joint, worst side."""
+    return max(float(np.mean(log['saturated'][log.t > t0]))
+               for log in (result.master, result.slave))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('gains', ['low', 'baseline', 'high'])
+def test_the_1khz_link_matches_the_continuous_reference(gains: str) -> None:
+    """The default 1 kHz link with interpolation matches the continuous reference.
+
+    The reference is the same loop with the link sampled at 8 kHz and half the step: within 2 %
+    in mean |e1| and settling time, no saturation after the first second; with the hold instead,
+    high saturates and is off.
+    """
+    config = load_config(DEFAULT_CONFIG, gains=gains)
+    ref = simulate(config.with_overrides(**{'timing.dt': 1.25e-4, 'timing.publish_rate': 8000.0,
+                                            'timing.reconstruction': 'zoh'}))
+    run = simulate(config)
+    for key in ('mean_abs_e1', 'settling_time'):
+        got, want = getattr(run.metrics, key), getattr(ref.metrics, key)
+        assert abs(got / want - 1.0) < 0.02, (key, got, want)
+    assert _saturated_after(run, 1.0) == 0.0
+    if gains == 'high':
+        held = simulate(config.with_overrides(**{'timing.reconstruction': 'zoh'}))
+        assert _saturated_after(held, 1.0) > 0.0
+        assert held.metrics.settling_time / ref.metrics.settling_time - 1.0 > 0.05

@@ -40,8 +40,8 @@ def test_closed_loop_is_two_steppers_and_two_delay_lines(config: TeleopConfig) -
                                    'channel.backward_delay': 0.08})
     ref = simulate(cfg)
     sides = {s: SideStepper(cfg, s) for s in Side}
-    lines = {Side.MASTER: DelayLine(round(cfg.forward_delay * 1e9), cfg.master.q0),
-             Side.SLAVE: DelayLine(round(cfg.backward_delay * 1e9), cfg.slave.q0)}
+    lines = {Side.MASTER: DelayLine(round(cfg.line_delay_to(Side.SLAVE) * 1e9), cfg.master.q0),
+             Side.SLAVE: DelayLine(round(cfg.line_delay_to(Side.MASTER) * 1e9), cfg.slave.q0)}
     rows = {s: [] for s in Side}
     for k in range(cfg.n_steps):
         t_ns = sides[Side.MASTER].t_ns
@@ -96,3 +96,45 @@ def test_the_offline_loop_refuses_a_diverging_arm(config: TeleopConfig) -> None:
                                    'master.impedance.mass': 0.0, 'scenario.duration': 1.0})
     with pytest.raises(ArmDivergedError, match='master arm diverged'):
         simulate(cfg)
+
+
+def _ramp_view(config: TeleopConfig, stepper: SideStepper, delay: float) -> float:
+    """Largest error of the remote view against a ramp seen ``delay`` late, after 10 ms."""
+    slope, every, line = 2.0, config.publish_every, config.line_delay_to(stepper.side)
+    stamps: list[int] = []
+    worst = 0.0
+    for k in range(400):
+        t_ns = stepper.t_ns
+        if k % every == 0:
+            stamps.append(t_ns)
+        while stamps and stamps[0] + round(line * 1e9) <= t_ns:
+            s = stamps.pop(0) * 1e-9
+            stepper.receive(round(s * 1e9), (slope * s, -slope * s), (slope, -slope))
+        stepper.step()
+        t_seen = stepper.t - config.dt - delay  # the view of the step just taken
+        if t_seen > 0.01:
+            q_view = stepper.state[6:8]
+            worst = max(worst, float(np.max(np.abs(q_view - (slope * t_seen, -slope * t_seen)))))
+    return worst
+
+
+def test_interpolation_shows_the_remote_ramp_exactly_the_delay_late(config: TeleopConfig) -> None:
+    """interpolate: the view at t is the ramp at t - T at every step; zoh lags up to a period."""
+    cfg = config.with_overrides(**{'channel.backward_delay': 0.005})
+    assert cfg.reconstruction == 'interpolate'
+    assert _ramp_view(cfg, SideStepper(cfg, Side.MASTER), 0.005) < 1e-12
+    zoh = cfg.with_overrides(**{'timing.reconstruction': 'zoh'})
+    err = _ramp_view(zoh, SideStepper(zoh, Side.MASTER), 0.005)
+    assert err == pytest.approx(2.0 * (1e-3 - zoh.dt), rel=1e-9)  # the held sample's age
+
+
+def test_a_delay_change_moves_the_view(config: TeleopConfig) -> None:
+    """set_remote_delay(T'): with the line at T' - P the view is the ramp exactly T' late."""
+    cfg = config.with_overrides(**{'channel.backward_delay': 0.005})
+    moved = SideStepper(cfg.with_overrides(**{'channel.backward_delay': 0.002}), Side.MASTER)
+    assert _ramp_view(cfg, moved, 0.005) > 1e-3  # still reading 2 ms late: the samples are late
+    moved = SideStepper(cfg.with_overrides(**{'channel.backward_delay': 0.002}), Side.MASTER)
+    moved.set_remote_delay(0.005)
+    assert _ramp_view(cfg, moved, 0.005) < 1e-12
+    with pytest.raises(ValueError, match='remote delay'):
+        moved.set_remote_delay(0.0005)  # below the interpolation's period

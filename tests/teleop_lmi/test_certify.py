@@ -20,8 +20,10 @@ from ..teleop_core.cli.loaded_modules import heavy_modules_loaded_by
 
 
 def _at(config: TeleopConfig, delay: float) -> TeleopConfig:
+    # Interpolating the remote samples needs a delay of one sample period; below, hold them.
+    hold = {'timing.reconstruction': 'zoh'} if delay < 1.0 / config.publish_rate else {}
     return config.with_overrides(**{'channel.forward_delay': delay,
-                                    'channel.backward_delay': delay})
+                                    'channel.backward_delay': delay, **hold})
 
 
 def test_certificate_contract(baseline: TeleopConfig) -> None:

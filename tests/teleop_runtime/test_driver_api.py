@@ -22,7 +22,7 @@ def test_controller_on_measurements_reproduces_the_built_in_loop() -> None:
     """Arm and controller split apart, wired step by step, track the compiled closed loop."""
     config = load_config(CONFIG, gains='low', duration=2.0)
     h_ns, pe = round(config.dt * 1e9), config.publish_every
-    delay = {s: round(config.delay_to(s) / config.dt) for s in Side}
+    delay = {s: round(config.line_delay_to(s) / config.dt) for s in Side}
     arms = {s: ArmStepper(config, s) for s in Side}
     ctl = {s: SideStepper(config, s, builtin_operator=False) for s in Side}
     lines: dict[Side, deque[tuple[int, np.ndarray]]] = {s: deque() for s in Side}

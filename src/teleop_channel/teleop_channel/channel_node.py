@@ -2,7 +2,9 @@
 
 A sample stamped ``s`` on ``master/joint_states`` is published on ``slave/remote_state`` at ROS
 time ``s + T_m`` (``channel.forward_delay``), and a sample of ``slave/joint_states`` on
-``master/remote_state`` at ``s + T_s`` (``channel.backward_delay``). Messages travel as the
+``master/remote_state`` at ``s + T_s`` (``channel.backward_delay``), each less the receiver's
+reconstruction lead (one sample period with ``timing.reconstruction: interpolate``, which reads
+one period late: :meth:`teleop_core.config.TeleopConfig.line_delay_to`). Messages travel as the
 serialized bytes received (raw subscriptions and raw publishing), so the header stamp is the
 original one and the receiver can measure the delay it actually got. Each line is a
 :class:`teleop_core.delay_fifo.DelayFifo`: a sample is never released before the one ahead of it,
@@ -41,7 +43,7 @@ from sensor_msgs.msg import JointState
 
 from teleop_channel.delay_gate import certify_delays
 from teleop_channel.line_stats import LineStats
-from teleop_core.config import TeleopConfig
+from teleop_core.config import Side, TeleopConfig
 from teleop_core.delay_fifo import DelayFifo, next_due, pop_due
 from teleop_core.errors import ConfigError
 from teleop_core.schema import SCHEMA
@@ -67,6 +69,7 @@ class _Line:
 
     name: str
     delay_param: str
+    receiver: Side
     tap: Tap
     fifo: DelayFifo[bytes]
     pub: Publisher
@@ -78,7 +81,7 @@ class _Line:
         """The line's statistics, its refusals, its queue and its current delay."""
         return {**self.stats.to_dict(), 'refused': self.refusals.to_dict(),
                 'pending': len(self.fifo),
-                'max_queue': self.fifo.max_len, 'delay_ms': self.fifo.delay_ns * 1e-6}
+                'max_queue': self.fifo.max_len, 'line_delay_ms': self.fifo.delay_ns * 1e-6}
 
 
 def delivery_pins(count: int, cpus: Iterable[int]) -> list[int | None]:
@@ -114,10 +117,8 @@ class ChannelNode(Node):
         self._inbox = Inbox(self, self._now)
         qos = make_qos(p.qos)
         t = p.topics
-        self.forward = self._line('forward', t.master_state, t.to_slave, config.forward_delay,
-                                  qos)
-        self.backward = self._line('backward', t.slave_state, t.to_master,
-                                   config.backward_delay, qos)
+        self.forward = self._line('forward', t.master_state, t.to_slave, Side.SLAVE, qos)
+        self.backward = self._line('backward', t.slave_state, t.to_master, Side.MASTER, qos)
         self._lines = (self.forward, self.backward)
         self._fifos = [line.fifo for line in self._lines]
         self._specs = {n: SCHEMA[n] for n in DELAY_PARAMS}
@@ -133,10 +134,13 @@ class ChannelNode(Node):
             f'{t.to_slave}), backward T_s = {config.backward_delay * 1e3:g} ms ({t.slave_state} '
             f'-> {t.to_master}), delivery lead {p.delivery_lead * 1e3:g} ms')
 
-    def _line(self, name: str, source: str, dest: str, delay_s: float, qos: QoSProfile) -> _Line:
-        """The ``name`` line from topic ``source`` to ``dest``, delayed by ``delay_s``."""
-        return _Line(name, f'channel.{name}_delay', self._inbox.subscribe(JointState, source, qos),
-                     DelayFifo(round(delay_s * 1e9)), self.create_publisher(JointState, dest, qos),
+    def _line(self, name: str, source: str, dest: str, receiver: Side,
+              qos: QoSProfile) -> _Line:
+        """The ``name`` line from topic ``source`` to ``dest`` (read by ``receiver``)."""
+        delay_ns = round(self.config.line_delay_to(receiver) * 1e9)
+        return _Line(name, f'channel.{name}_delay', receiver,
+                     self._inbox.subscribe(JointState, source, qos), DelayFifo(delay_ns),
+                     self.create_publisher(JointState, dest, qos),
                      LineStats(self._lead_ns), Refusals())
 
     def _take(self) -> None:
@@ -222,25 +226,28 @@ class ChannelNode(Node):
         return SetParametersResult(successful=True, reason=verdict.message)
 
     def _apply(self, parameters: Sequence[Parameter]) -> None:
+        old = self.config
         if self._candidate is not None:
             self.config, self._candidate = self._candidate, None
         for param in parameters:
             line = next((ln for ln in self._lines if ln.delay_param == param.name), None)
             if line is None:
                 continue
-            new_ns = round(float(param.value) * 1e9)
             with self._cond:
-                old_ns, line.fifo.delay_ns = line.fifo.delay_ns, new_ns
+                line.fifo.delay_ns = round(self.config.line_delay_to(line.receiver) * 1e9)
                 self._cond.notify()
             log(self).warning(
-                f'parameter update: {param.name} changed from {old_ns * 1e-9:g} s to '
-                f'{new_ns * 1e-9:g} s ({line.name} line, {len(line.fifo)} samples in flight)')
+                f'parameter update: {param.name} changed from {old.delay_to(line.receiver):g} s '
+                f'to {self.config.delay_to(line.receiver):g} s ({line.name} line, '
+                f'{len(line.fifo)} samples in flight)')
 
     def stats(self) -> dict[str, object]:
-        """Per-line counts and delivery errors, CPU share."""
+        """Per-line counts, delivery errors, the delay in force and the line's, CPU share."""
         refused = sum(line.refusals.total for line in self._lines)
-        return {'node': 'channel', 'refused': refused, 'forward': self.forward.to_dict(),
-                'backward': self.backward.to_dict(), 'cpu': self._cpu.to_dict(),
+        lines = {line.name: {**line.to_dict(),
+                             'delay_ms': self.config.delay_to(line.receiver) * 1e3}
+                 for line in self._lines}
+        return {'node': 'channel', 'refused': refused, **lines, 'cpu': self._cpu.to_dict(),
                 'uncertified_updates': self._uncertified}
 
     def close(self) -> None:

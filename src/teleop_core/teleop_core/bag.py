@@ -131,7 +131,7 @@ def write_sim_bag(result: SimResult, path: str | Path, *,
     out = new_bag_path(path)
     cfg = result.config
     build = _Msgs()
-    delays = {'master': round(cfg.backward_delay * 1e9), 'slave': round(cfg.forward_delay * 1e9)}
+    delays = {side: round(cfg.line_delay_to(side) * 1e9) for side in ('master', 'slave')}
     end_ns = round(cfg.duration * 1e9)
     logs: dict[str, SideLog] = {'master': result.master, 'slave': result.slave}
     ctrl_every = max(1, round(cfg.publish_rate / CONTROLLER_STATE_RATE))

@@ -169,6 +169,8 @@ class TeleopConfig:
     backward_delay: float
     dt: float
     publish_rate: float
+    reconstruction: str
+    reconstruction_tau: float
     duration: float
     anchor_mode: str
     gains: str
@@ -184,8 +186,22 @@ class TeleopConfig:
         return self.master if Side(side) is Side.MASTER else self.slave
 
     def delay_to(self, side: Side | str) -> float:
-        """Delay of the samples that ``side`` receives from its counterpart."""
+        """Delay T at which ``side``'s controller sees its counterpart (the certified one), s."""
         return self.backward_delay if Side(side) is Side.MASTER else self.forward_delay
+
+    @property
+    def reconstruction_lead(self) -> float:
+        """How much earlier than T the channel delivers a sample, s.
+
+        Interpolation reads the line between the last two samples one sample period late
+        (docs/sampled_link.md); delivering each sample that period early keeps the delay the
+        controller sees at T. The other modes are delivered at T.
+        """
+        return 1.0 / self.publish_rate if self.reconstruction == 'interpolate' else 0.0
+
+    def line_delay_to(self, side: Side | str) -> float:
+        """Delay the channel gives the samples that ``side`` receives: T minus the lead, s."""
+        return self.delay_to(side) - self.reconstruction_lead
 
     @property
     def publish_every(self) -> int:
@@ -449,6 +465,7 @@ def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopC
     _check_rbf_range(p, f)
     operator = _operator_profile(p)
     _check_timing(f['timing.dt'], f['timing.publish_rate'])
+    reconstruction = _reconstruction(p, f)
     gains, anchor_mode = p['gains'], p['scenario.anchor']
     assert isinstance(gains, str)
     assert isinstance(anchor_mode, str)
@@ -456,8 +473,9 @@ def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopC
     return TeleopConfig(
         master=master, slave=slave, controller=_controller(f, gains), rbf=_rbf(p, f),
         forward_delay=f['channel.forward_delay'], backward_delay=f['channel.backward_delay'],
-        dt=f['timing.dt'], publish_rate=f['timing.publish_rate'],
-        duration=f['scenario.duration'], anchor_mode=anchor_mode, gains=gains,
+        dt=f['timing.dt'], publish_rate=f['timing.publish_rate'], reconstruction=reconstruction,
+        reconstruction_tau=f['timing.reconstruction_tau'], duration=f['scenario.duration'],
+        anchor_mode=anchor_mode, gains=gains,
         operator=operator, min_decay_rate=f['lmi.min_decay_rate'], safety=_safety(p, f),
         parameters=p, source=source)
 
@@ -474,6 +492,24 @@ def _safety(p: Mapping[str, ParamValue], f: Mapping[str, float]) -> SafetyParams
         force_limit=f['safety.force_limit'], future_tolerance=f['safety.future_tolerance'],
         remote_timeout=f['safety.remote_timeout'], state_timeout=f['safety.state_timeout'],
         hold_damping=f['safety.hold_damping'], ramp_time=f['safety.ramp_time'])
+
+
+def _reconstruction(p: Mapping[str, ParamValue], f: Mapping[str, float]) -> str:
+    mode, tau = p['timing.reconstruction'], f['timing.reconstruction_tau']
+    assert isinstance(mode, str)
+    if mode.startswith('filter') and not tau > 0.0:
+        raise ConfigError(f"parameter 'timing.reconstruction_tau' = {tau:g} s must be > 0 with "
+                          f"'timing.reconstruction' = {mode!r}")
+    if mode == 'interpolate':
+        # The channel delivers one period early (TeleopConfig.reconstruction_lead).
+        period = 1.0 / f['timing.publish_rate']
+        for key in ('channel.forward_delay', 'channel.backward_delay'):
+            if f[key] < period - 1e-12:
+                raise ConfigError(
+                    f"parameter '{key}' = {f[key]:g} s is shorter than one sample period "
+                    f"(1 / 'timing.publish_rate' = {period:g} s), which "
+                    "'timing.reconstruction' = 'interpolate' needs; use 'zoh' below one period")
+    return mode
 
 
 def _check_rbf_range(p: Mapping[str, ParamValue], f: Mapping[str, float]) -> None:

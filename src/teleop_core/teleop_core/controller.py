@@ -25,6 +25,13 @@ their previous values. The torque is therefore always finite and within +-torque
 
 The remote acceleration is not in a JointState; :func:`receive_remote` estimates it at the
 receiver from consecutive delayed velocity samples, low-pass filtered (docs/paper.md).
+
+Between two remote samples the controller sees the reconstruction of
+:mod:`teleop_core.reconstruction` (docs/sampled_link.md): :func:`receive_remote` holds the newest
+sample in the view and pushes it into the reconstruction's state, and :func:`remote_view`, run
+before each period, replaces the view with the reconstructed remote state at ``t - T``: it reads
+the reconstruction at ``t`` less the line's delay, and interpolation adds its one period. With
+``zoh`` the view is the held newest sample, what :class:`AdaptiveController` alone uses.
 """
 
 from __future__ import annotations
@@ -36,35 +43,57 @@ import numpy as np
 from teleop_core._jit import njit
 from teleop_core.config import ControllerParams, RbfParams
 from teleop_core.rbf import rbf_sqnorm
+from teleop_core.reconstruction import (
+    R_SIZE,
+    R_X1,
+    ZOH,
+    recon_init,
+    recon_params,
+    recon_push,
+    recon_step,
+)
 
 __all__ = [
     'AdaptiveController',
     'controller_vector',
     'receive_remote',
+    'remote_view',
     'side_control',
 ]
 
-# Side state vector: arm, estimates and the held remote sample.
+# Side state vector: arm, estimates, the remote state the controller sees (S_QR .. S_QDR + 1, in
+# the reconstruction's channel order q0, q1, qd0, qd1), the acceleration estimate, the newest
+# stamp, the samples received, then the reconstruction's own state (R_SIZE values).
 S_Q, S_QD, S_THETA, S_D = 0, 2, 4, 5
 S_QR, S_QDR, S_QDDR, S_STAMP, S_COUNT = 6, 8, 10, 12, 13
-S_SIZE = 14
+S_RECON = 14
+S_SIZE = S_RECON + R_SIZE
 # Controller outputs of the last step.
 # O_FAULT is 1 when the period was not finite (then the torque is 0), else 0.
 O_TAU, O_R, O_E, O_SIG2, O_SAT, O_TAU_RAW, O_FAULT = 0, 2, 4, 6, 7, 8, 10
 O_SIZE = 11
 # Controller parameter vector.
+# C_RMODE, C_RTAU: the reconstruction's parameter vector (its mode and filter constant);
+# C_RDELAY: the delay of the line the samples come through (T less the reconstruction's lead:
+# interpolation reads one period late itself), s; the reconstruction is read at t - C_RDELAY.
 (C_K, C_A, C_LAMBDA, C_LAM, C_GAMMA, C_PSI, C_UPS, C_TMAX, C_ATAU, C_INVW2,
- C_THMAX, C_DMAX) = range(12)
-C_SIZE = 12
+ C_THMAX, C_DMAX, C_RMODE, C_RTAU, C_RDELAY) = range(15)
+C_SIZE = 15
 
 
-def controller_vector(c: ControllerParams, rbf: RbfParams) -> np.ndarray:
-    """Pack controller gains and the RBF width into the kernel's parameter vector."""
+def controller_vector(c: ControllerParams, rbf: RbfParams, *, reconstruction: str = 'zoh',
+                      reconstruction_tau: float = 0.0, remote_delay: float = 0.0) -> np.ndarray:
+    """Pack controller gains, the RBF width and the remote reconstruction for the kernels.
+
+    :raises ValueError: unknown reconstruction mode, or a filter mode without a time constant.
+    """
     v = np.empty(C_SIZE)
     v[[C_K, C_A, C_LAMBDA, C_LAM, C_GAMMA, C_PSI, C_UPS, C_TMAX, C_ATAU, C_THMAX, C_DMAX]] = (
         c.k, c.a, c.sliding_lambda, c.lam, c.gamma, c.psi, c.upsilon, c.torque_limit,
         c.accel_filter_tau, c.theta_hat_max, c.d_hat_max)
     v[C_INVW2] = 1.0 / (rbf.width * rbf.width)
+    v[C_RMODE:C_RTAU + 1] = recon_params(reconstruction, reconstruction_tau)
+    v[C_RDELAY] = remote_delay
     return v
 
 
@@ -135,26 +164,43 @@ def side_control(cp: np.ndarray, centers: np.ndarray, s: np.ndarray, t: float, h
 @njit
 def receive_remote(cp: np.ndarray, s: np.ndarray, stamp: float, q0: float, q1: float,
                    qd0: float, qd1: float) -> None:
-    """Hold a newly arrived (already delayed) remote sample; update the acceleration estimate.
+    """Take a newly arrived (already delayed) remote sample; update the acceleration estimate.
 
-    The estimate is the difference of consecutive delayed velocities over their stamp interval,
-    through a first-order filter of time constant ``accel_filter_tau`` (0: unfiltered). A
-    difference that is not finite leaves the estimate as it was.
+    The sample is held in the view (S_QR ..) and pushed into the reconstruction. The estimate is
+    the difference of consecutive delayed velocities over their stamp interval, through a
+    first-order filter of time constant ``accel_filter_tau`` (0: unfiltered); the previous
+    velocity is the reconstruction's newest sample, not the view, which :func:`remote_view` may
+    have moved. A difference that is not finite leaves the estimate as it was.
     """
+    rs = s[S_RECON:S_RECON + R_SIZE]
     if s[S_COUNT] > 0.0:
         dts = stamp - s[S_STAMP]
-        raw0 = (qd0 - s[S_QDR]) / dts if dts > 0.0 else 0.0
-        raw1 = (qd1 - s[S_QDR + 1]) / dts if dts > 0.0 else 0.0
+        raw0 = (qd0 - rs[R_X1 + 2]) / dts if dts > 0.0 else 0.0
+        raw1 = (qd1 - rs[R_X1 + 3]) / dts if dts > 0.0 else 0.0
         # A non-finite difference would stay in the filter state for ever: skip it instead.
         if dts > 0.0 and math.isfinite(raw0) and math.isfinite(raw1):
             tau_f = cp[C_ATAU]
             alpha = 1.0 if tau_f <= 0.0 else -math.expm1(-dts / tau_f)
             s[S_QDDR] += alpha * (raw0 - s[S_QDDR])
             s[S_QDDR + 1] += alpha * (raw1 - s[S_QDDR + 1])
+    recon_push(rs, stamp, q0, q1, qd0, qd1)
     s[S_QR], s[S_QR + 1] = q0, q1
     s[S_QDR], s[S_QDR + 1] = qd0, qd1
     s[S_STAMP] = stamp
     s[S_COUNT] += 1.0
+
+
+@njit
+def remote_view(cp: np.ndarray, s: np.ndarray, t: float, h: float) -> None:
+    """Set the remote state the controller sees at ``t`` to the reconstruction (see the module).
+
+    Run once per controller period of length ``h``, before :func:`side_control`. With ``zoh``
+    the view stays the held newest sample.
+    """
+    if cp[C_RMODE] == ZOH:
+        return
+    recon_step(cp[C_RMODE:C_RTAU + 1], s[S_RECON:S_RECON + R_SIZE], t - cp[C_RDELAY], h,
+               s[S_QR:S_QDR + 2])
 
 
 class AdaptiveController:
@@ -164,15 +210,35 @@ class AdaptiveController:
     writes it. Use :class:`teleop_core.stepper.SideStepper` to run a side.
     """
 
-    def __init__(self, params: ControllerParams, rbf: RbfParams):
+    def __init__(self, params: ControllerParams, rbf: RbfParams, *, reconstruction: str = 'zoh',
+                 reconstruction_tau: float = 0.0, remote_delay: float = 0.0):
         self.params = params
         self.rbf = rbf
-        self.vector = controller_vector(params, rbf)
+        self.vector = controller_vector(params, rbf, reconstruction=reconstruction,
+                                        reconstruction_tau=reconstruction_tau,
+                                        remote_delay=remote_delay)
         self.centers = rbf.centers()
         self.state = np.zeros(S_SIZE)
         self.state[S_THETA] = params.theta_hat0
         self.state[S_D] = params.d_hat0
         self.out = np.zeros(O_SIZE)
+
+    def start_remote(self, q: np.ndarray) -> None:
+        """The remote history before the first sample: position ``q`` at rest (docs/paper.md)."""
+        self.state[S_QR:S_QR + 2] = q
+        self.state[S_QDR:S_QDR + 2] = 0.0
+        recon_init(self.state[S_RECON:S_RECON + R_SIZE], float(q[0]), float(q[1]), 0.0, 0.0)
+
+    @property
+    def remote_delay(self) -> float:
+        """The delay of the line the remote samples come through, s (``C_RDELAY``)."""
+        return float(self.vector[C_RDELAY])
+
+    @remote_delay.setter
+    def remote_delay(self, seconds: float) -> None:
+        if not (math.isfinite(seconds) and seconds >= 0.0):
+            raise ValueError(f'remote delay must be finite and >= 0 s, got {seconds!r}')
+        self.vector[C_RDELAY] = seconds
 
     @property
     def theta_hat(self) -> float:
@@ -192,10 +258,12 @@ class AdaptiveController:
     def update(self, q: np.ndarray, qd: np.ndarray, t: float, h: float) -> np.ndarray:
         """Run one controller period for local state (q, qd); return the saturated torque.
 
-        The torque is finite and within +-torque_limit; zero on a fault (:attr:`fault`).
+        The remote view is reconstructed at ``t - T`` first (:func:`remote_view`). The torque is
+        finite and within +-torque_limit; zero on a fault (:attr:`fault`).
         """
         self.state[S_Q:S_Q + 2] = q
         self.state[S_QD:S_QD + 2] = qd
+        remote_view(self.vector, self.state, float(t), float(h))
         side_control(self.vector, self.centers, self.state, float(t), float(h), self.out)
         return self.out[O_TAU:O_TAU + 2].copy()
 

@@ -182,7 +182,7 @@ def remote_state_gate(config: TeleopConfig, side: Side | str) -> SampleGate:
     ``safety.remote_timeout``.
     """
     return SampleGate(config.safety,
-                      max_age=config.delay_to(side) + config.safety.remote_timeout)
+                      max_age=config.line_delay_to(side) + config.safety.remote_timeout)
 
 
 def local_state_gate(config: TeleopConfig) -> SampleGate:

@@ -30,6 +30,7 @@ import math
 import numpy as np
 
 from teleop_core._jit import njit
+from teleop_core.schema import RECONSTRUCTION_MODES
 
 __all__ = [
     'EXTRAPOLATE',
@@ -38,6 +39,7 @@ __all__ = [
     'INTERPOLATE',
     'MODES',
     'R_SIZE',
+    'R_X1',
     'ZOH',
     'extra_delay',
     'recon_init',
@@ -47,9 +49,8 @@ __all__ = [
 ]
 
 ZOH, EXTRAPOLATE, INTERPOLATE, FILTER1, FILTER2 = range(5)
-MODES = {'zoh': ZOH, 'extrapolate': EXTRAPOLATE, 'interpolate': INTERPOLATE,
-         'filter1': FILTER1, 'filter2': FILTER2}
-"""Mode names (as a parameter would spell them) to kernel codes."""
+MODES = {name: code for code, name in enumerate(RECONSTRUCTION_MODES)}
+"""Mode names (``timing.reconstruction``) to kernel codes."""
 
 # Reconstruction parameter vector.
 P_MODE, P_TAU = 0, 1

@@ -18,6 +18,7 @@ from teleop_core.errors import ConfigError
 __all__ = [
     'ANCHOR_MODES',
     'GAIN_PRESETS',
+    'RECONSTRUCTION_MODES',
     'SCHEMA',
     'SIDES',
     'Kind',
@@ -31,6 +32,9 @@ ParamValue = bool | int | float | str | list[float] | list[int] | list[str]
 SIDES = ('master', 'slave')
 GAIN_PRESETS = ('low', 'baseline', 'high')
 ANCHOR_MODES = ('common', 'own', 'origin')
+RECONSTRUCTION_MODES = ('zoh', 'extrapolate', 'interpolate', 'filter1', 'filter2')
+"""How a receiver fills the controller steps between remote samples, in kernel-code order
+(:mod:`teleop_core.reconstruction`)."""
 
 
 class Kind(StrEnum):
@@ -204,6 +208,16 @@ def _shared() -> list[ParamSpec]:
         ParamSpec('timing.publish_rate', d, 'rate at which each side publishes its joint state '
                   '(the samples the channel delays); 1 / (rate * dt) must be an integer', 'Hz',
                   low=0.0, low_open=True, high=1e6),
+        ParamSpec('timing.reconstruction', s, "how the receiver fills the controller steps "
+                  "between two remote samples: 'interpolate' (the line between the last two "
+                  'samples; the channel delivers each sample one sample period early, so the '
+                  "controller sees the remote signal exactly the configured delay late), 'zoh' "
+                  "(hold the newest sample; a torque spike at every sample for stiff gains), "
+                  "'extrapolate', 'filter1' and 'filter2' (for comparison, docs/sampled_link.md)",
+                  choices=RECONSTRUCTION_MODES),
+        ParamSpec('timing.reconstruction_tau', d, "time constant of each low-pass stage of "
+                  "'filter1' and 'filter2' (unused by the other modes)", 's', low=0.0,
+                  high=1.0),
         ParamSpec('scenario.duration', d, 'length of the run', 's', low=0.0, low_open=True,
                   high=1e6),
         ParamSpec('scenario.anchor', s, "spring anchor of both impedances: 'common' (the slave's "

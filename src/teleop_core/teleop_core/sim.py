@@ -3,8 +3,10 @@
 Per step k (time t_k), in this order, so that T = 0 is symmetric:
 
 1. every ``publish_every`` steps both sides publish (q, qd) stamped t_k into their delay line;
-2. each side takes the samples due at t_k (stamp + T <= t_k) from the other side's line;
-3. both controllers run at t_k; published steps are logged (state, torque, controller state);
+2. each side takes the samples due at t_k from the other side's line (stamp + T <= t_k, less the
+   reconstruction's lead: :meth:`teleop_core.config.TeleopConfig.line_delay_to`);
+3. both remote views are reconstructed at t_k - T, both controllers run at t_k; published steps
+   are logged (state, torque, controller state);
 4. both arms are integrated to t_{k+1}.
 
 This is the same stepper the side nodes run (:mod:`teleop_core.stepper`) and the same delay line
@@ -33,6 +35,7 @@ from teleop_core.controller import (
     S_QD,
     S_THETA,
     receive_remote,
+    remote_view,
     side_control,
 )
 from teleop_core.delay import dl_due, dl_push
@@ -118,6 +121,8 @@ def closed_loop(pm: np.ndarray, ps: np.ndarray, cpm: np.ndarray, cps: np.ndarray
                     ss[S_QD + 1])
         _deliver(fwd_stamps, fwd_data, fwd_meta, t_ns, tm_ns, cps, ss)
         _deliver(bwd_stamps, bwd_data, bwd_meta, t_ns, ts_ns, cpm, sm)
+        remote_view(cpm, sm, t, h)
+        remote_view(cps, ss, t, h)
         side_control(cpm, centers, sm, t, h, om)
         side_control(cps, centers, ss, t, h, os_)
         if publish:
@@ -208,8 +213,9 @@ def simulate(config: TeleopConfig, *,
     log_s = np.zeros((n_pub, _NCOL))
     fwd = _line(config.forward_delay, config.publish_rate)
     bwd = _line(config.backward_delay, config.publish_rate)
-    tm_ns = round(config.forward_delay * 1e9)
-    ts_ns = round(config.backward_delay * 1e9)
+    # The lines deliver T minus the reconstruction's lead (TeleopConfig.line_delay_to).
+    tm_ns = round(config.line_delay_to(Side.SLAVE) * 1e9)
+    ts_ns = round(config.line_delay_to(Side.MASTER) * 1e9)
     chunk = max(1, round(chunk_seconds / config.dt))
     no_op = np.zeros(0)
     for k0 in range(0, n_steps, chunk):

@@ -1,9 +1,10 @@
 """One side's arm and controller advanced together by a fixed step, free of any I/O.
 
-Each step at time t_k: the controller runs on the local state and the held remote sample
-(:func:`teleop_core.controller.side_control`), then the arm is integrated over [t_k, t_k + h]
-with that torque held (classical RK4, :func:`teleop_core.arm.rk4_step`). Remote samples arrive
-through :meth:`SideStepper.receive` and are held until the next one. Time is kept as an integer
+Each step at time t_k: the remote state is reconstructed at t_k - T from the samples received
+(:func:`teleop_core.controller.remote_view`, ``timing.reconstruction``), the controller runs on the
+local state and that view (:func:`teleop_core.controller.side_control`), then the arm is integrated
+over [t_k, t_k + h] with that torque held (classical RK4, :func:`teleop_core.arm.rk4_step`).
+Remote samples arrive through :meth:`SideStepper.receive`. Time is kept as an integer
 step count so that long runs do not drift.
 
 The offline simulator and the ROS side node run this same stepper (the node calls
@@ -22,9 +23,9 @@ from teleop_core.controller import (
     S_D,
     S_Q,
     S_QD,
-    S_QR,
     S_THETA,
     AdaptiveController,
+    remote_view,
     side_control,
 )
 from teleop_core.validate import vec2
@@ -38,6 +39,7 @@ def side_step(p: np.ndarray, cp: np.ndarray, centers: np.ndarray, op_times: np.n
     """Step ``k``: controller at t_k, then RK4 of the arm (state ``s[0:4]``) to t_{k+1}."""
     h = h_ns * 1e-9
     t = k * h_ns * 1e-9
+    remote_view(cp, s, t, h)
     side_control(cp, centers, s, t, h, out)
     rk4_step(p, s[0:4], out[O_TAU:O_TAU + 2], t, h, op_times, op_forces)
 
@@ -46,7 +48,7 @@ def side_step(p: np.ndarray, cp: np.ndarray, centers: np.ndarray, op_times: np.n
 def side_advance(p: np.ndarray, cp: np.ndarray, centers: np.ndarray, op_times: np.ndarray,
                  op_forces: np.ndarray, s: np.ndarray, k0: int, n: int, h_ns: int,
                  out: np.ndarray) -> int:
-    """``n`` consecutive steps from step index ``k0`` (remote sample held throughout).
+    """``n`` consecutive steps from step index ``k0`` (no remote sample arrives meanwhile).
 
     Returns -1, or the index of the step after which the arm state stopped being finite (the
     steps stop there).
@@ -76,14 +78,18 @@ class SideStepper:
         builtin = builtin_operator and self.side is Side.MASTER
         times, forces = (op.switch_times, op.forces) if builtin else ((), ())
         self.arm = FoldedArm(sc, operator_times=times, operator_forces=forces)
-        self.controller = AdaptiveController(config.controller, config.rbf)
+        self.controller = AdaptiveController(
+            config.controller, config.rbf, reconstruction=config.reconstruction,
+            reconstruction_tau=config.reconstruction_tau,
+            remote_delay=config.line_delay_to(self.side))
+        self._lead = config.reconstruction_lead
         self.h_ns = round(config.dt * 1e9)
         self.k = 0
         s = self.controller.state
         s[S_Q:S_Q + 2] = sc.q0
         s[S_QD:S_QD + 2] = sc.qd0
         # History before t = 0: the remote side's initial state, at rest.
-        s[S_QR:S_QR + 2] = config.side(self.side.remote).q0
+        self.controller.start_remote(np.asarray(config.side(self.side.remote).q0, dtype=float))
         self.out = self.controller.out  # one output vector, written by advance() and control()
 
     def set_external_force(self, fx: float, fy: float) -> None:
@@ -130,8 +136,18 @@ class SideStepper:
         """Saturated torque applied over the last step."""
         return self.out[O_TAU:O_TAU + 2].copy()
 
+    def set_remote_delay(self, seconds: float) -> None:
+        """The delay T in force changed at run time: see the remote signal ``seconds`` late.
+
+        The channel then delivers T less the reconstruction's lead, and the reconstruction,
+        which reads one period late itself, is read at that line delay.
+
+        :raises ValueError: not finite, or shorter than the lead.
+        """
+        self.controller.remote_delay = seconds - self._lead
+
     def receive(self, stamp_ns: int, q: object, qd: object) -> None:
-        """Hold a remote sample that has already been delayed by the channel.
+        """Take a remote sample that has already been delayed by the channel.
 
         :raises SampleError: malformed or non-finite sample.
         """
@@ -159,7 +175,7 @@ class SideStepper:
         return tau
 
     def advance(self, n: int) -> None:
-        """Advance ``n`` steps with the current remote sample held.
+        """Advance ``n`` steps on the remote samples received so far.
 
         :raises ArmDivergedError: the arm state stopped being finite; the stepper is left at
             that step and must not be advanced again.

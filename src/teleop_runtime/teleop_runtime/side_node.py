@@ -91,7 +91,7 @@ class SideNode(Node):
         """Passes of the backend: loop cycles (sim) or measurements used (driver)."""
         self.published = RateStats()
         """Samples published: joint_states (sim) or commands (driver)."""
-        delay_ns = round(self.config.delay_to(side) * 1e9)
+        delay_ns = round(self.config.line_delay_to(side) * 1e9)  # what the channel gives
         self.link = LinkStats(delay_ns, self.config.publish_every * self.stepper.h_ns)
         self._init_safety(delay_ns)
         topics = self.params.topics

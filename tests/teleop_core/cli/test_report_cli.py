@@ -11,6 +11,7 @@ import pytest
 
 from teleop_core.cli.report import main
 from teleop_core.cli.sim import main as sim_main
+from teleop_core.config import load_config
 
 from ...conftest import DEFAULT_CONFIG
 
@@ -43,7 +44,10 @@ def test_metrics_json(bags: dict[str, Path], capsys: pytest.CaptureFixture[str])
     assert main(['metrics', str(bags['baseline']), '--json']) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc['metrics']['samples'] == 4000
-    assert doc['delay']['to_slave']['median_ms'] == pytest.approx(100.0)
+    # The channel delivers one sample period early; the interpolation reads one period late.
+    line = load_config(DEFAULT_CONFIG).line_delay_to('slave')
+    assert line == pytest.approx(0.099)
+    assert doc['delay']['to_slave']['median_ms'] == pytest.approx(line * 1e3)
     assert doc['error'] is None
 
 
