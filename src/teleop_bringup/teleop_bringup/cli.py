@@ -10,12 +10,27 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import signal
 import sys
 from collections.abc import Sequence
 
 from teleop_bringup.dds_env import DEFAULT_TRANSPORT, TRANSPORTS
 from teleop_bringup.dds_profile import PROFILE_ENV
+from teleop_bringup.sites import (
+    DEFAULT_CHANNEL_AT,
+    DEFAULT_CLOCK_BOUND_MS,
+    DEFAULT_SERVER_PORT,
+    DISCOVERY,
+    SITE_ALL,
+    SITE_CHOICES,
+    SITES,
+    SiteOptionError,
+    check_site_options,
+    default_discovery,
+    parse_peers,
+    site_domain,
+)
 from teleop_core.schema import GAIN_PRESETS
 
 __all__ = ['DIAGNOSTIC_DEFAULTS', 'EXIT_CONFIG', 'EXIT_DIED', 'EXIT_REFUSED', 'EXIT_SIGNAL',
@@ -63,7 +78,8 @@ def build_parser(show_diagnostics: bool = False) -> argparse.ArgumentParser:
     p.add_argument('--set', action='append', metavar='NAME=VALUE',
                    help='override a scenario parameter (repeatable)')
     p.add_argument('--domain-id', type=int, metavar='N',
-                   help='ROS_DOMAIN_ID (default: a random one, 1-39)')
+                   help='ROS_DOMAIN_ID (default: a random one, 1-39, for --site all; for a '
+                   'site the ROS_DOMAIN_ID of the environment, else 0: both sites must agree)')
     p.add_argument('--startup-timeout', type=float, default=30.0, metavar='S',
                    help='seconds the nodes may take to start and be discovered')
     p.add_argument('--realtime-priority', type=int, default=10, metavar='PRIO',
@@ -75,8 +91,42 @@ def build_parser(show_diagnostics: bool = False) -> argparse.ArgumentParser:
                    'defaults)')
     p.add_argument(DIAGNOSTICS, action='store_true',
                    help='measurement run: also watch for host stalls and report them')
+    _add_sites(p)
     _add_diagnostics(p, show_diagnostics)
     return p
+
+
+def _add_sites(p: argparse.ArgumentParser) -> None:
+    """Options of a run over two hosts (docs/deployment.md)."""
+    group = p.add_argument_group('two sites (one teleop-launch per host)')
+    group.add_argument('--site', choices=SITE_CHOICES, default=SITE_ALL,
+                       help="which nodes: 'all' on this host (default), or the 'master' site "
+                       "(master, operator) or the 'slave' site (slave)")
+    group.add_argument('--channel-at', choices=SITES, default=DEFAULT_CHANNEL_AT,
+                       help=f'site of the channel, the same at both sites (default '
+                       f'{DEFAULT_CHANNEL_AT})')
+    group.add_argument('--coordinator', action='store_true',
+                       help='this site runs the gate, the recorder and the discovery server, '
+                       'picks the common start and writes the report (give it at one site)')
+    group.add_argument('--discovery', choices=DISCOVERY,
+                       help='localhost (default for --site all; a ROS_AUTOMATIC_DISCOVERY_RANGE '
+                       'of the environment is kept then), subnet (default for a site: '
+                       'multicast plus ROS_STATIC_PEERS), or server (a Fast DDS discovery '
+                       'server at the coordinator). Options beat the environment; variables '
+                       'of the other modes are removed')
+    group.add_argument('--peers', metavar='HOST[,HOST]',
+                       help='subnet: the other hosts, as ROS_STATIC_PEERS (default: '
+                       'ROS_STATIC_PEERS of the environment); server: the coordinator\'s host '
+                       '(at the other site)')
+    group.add_argument('--server-port', type=int, default=DEFAULT_SERVER_PORT, metavar='PORT',
+                       help=f'UDP port of the discovery server (default {DEFAULT_SERVER_PORT})')
+    group.add_argument('--site-timeout', type=float, default=120.0, metavar='S',
+                       help='seconds a site waits for the other one (default 120)')
+    group.add_argument('--max-clock-offset', type=float, metavar='MS',
+                       help=f'coordinator: refuse to start when the other site\'s clock is '
+                       f'further off (default {DEFAULT_CLOCK_BOUND_MS:g} ms)')
+    group.add_argument('--allow-clock-offset', action='store_true',
+                       help='coordinator: start whatever the clock offset (reported)')
 
 
 def _add_diagnostics(p: argparse.ArgumentParser, show: bool) -> None:
@@ -112,7 +162,39 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         if given:
             options = ', '.join('--' + name.replace('_', '-') for name in given)
             parser.error(f'{options} needs {DIAGNOSTICS} (an option of measurement runs)')
+    try:
+        _check_sites(args)
+    except SiteOptionError as exc:
+        parser.error(str(exc))
     return args
+
+
+def _check_sites(args: argparse.Namespace) -> None:
+    """Resolve the site defaults (discovery, peers, domain) and refuse what cannot work.
+
+    :raises SiteOptionError: a combination that cannot work.
+    """
+    if args.discovery is None:
+        args.discovery_explicit = False
+        args.discovery = default_discovery(args.site)
+    else:
+        args.discovery_explicit = True
+    args.peers = parse_peers(args.peers)
+    clock = args.max_clock_offset is not None or args.allow_clock_offset
+    check_site_options(args.site, args.discovery, args.peers, args.coordinator, clock)
+    if args.max_clock_offset is None:
+        args.max_clock_offset = DEFAULT_CLOCK_BOUND_MS
+    elif not args.max_clock_offset >= 0:
+        raise SiteOptionError(f'--max-clock-offset {args.max_clock_offset:g} ms must be >= 0')
+    if not 0 < args.server_port < 65536:
+        raise SiteOptionError(f'--server-port {args.server_port} must be > 0 and < 65536')
+    if args.site != SITE_ALL and not args.coordinator:
+        for name in ('bag', 'force', 'compare'):
+            if getattr(args, name):
+                raise SiteOptionError(f'--{name} belongs to the coordinator (it runs the gate '
+                                      'and the recorder)')
+    if args.site != SITE_ALL:
+        args.domain_id = site_domain(args.domain_id, os.environ, args.site, 0)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TypeVar
 
+from teleop_bringup.sites import DEFAULT_CHANNEL_AT, SITE_ALL, SITE_CHOICES, SITES, site_of
 from teleop_core.schema import ParamValue
 from teleop_runtime.node_schema import ARM_MODES, START_UNSET
 from teleop_runtime.runner import RT_PRIORITY_ENV
@@ -96,19 +97,41 @@ class PlanOptions:
     """SCHED_RR priority of every node process (0: normal scheduling)."""
     env: Mapping[str, str] = field(default_factory=dict)
     """DDS variables of every node (:func:`teleop_bringup.dds_env.dds_environment`)."""
+    site: str = SITE_ALL
+    """Which nodes: every one ('all'), or those of the 'master' or the 'slave' site."""
+    channel_at: str = DEFAULT_CHANNEL_AT
+    """Site of the channel."""
+    recorder_at: str = 'master'
+    """Site of the recorder (the coordinating one)."""
 
 
 def node_plan(options: PlanOptions) -> list[PlannedNode]:
     """The nodes of a run in start order (:func:`stop_order` reverses it).
 
-    :raises PlanError: unknown arm backend.
+    :raises PlanError: unknown arm backend or site.
     """
-    if options.arm not in ARM_MODES:
-        raise PlanError(f"arm {options.arm!r} is not one of {', '.join(ARM_MODES)}")
+    _check_choice('arm', options.arm, ARM_MODES)
+    _check_choice('site', options.site, SITE_CHOICES)
+    _check_choice('channel_at', options.channel_at, SITES)
+    _check_choice('recorder_at', options.recorder_at, SITES)
     env = {**options.env, **_priority_env(options.realtime_priority)}
     return [PlannedNode(role.name, role.package, role.executable, role.module,
                         _parameters(role, options), dict(env), role.timed)
-            for role in _ROLES if options.arm == 'driver' or not role.driver_only]
+            for role in _ROLES if _selected(role, options)]
+
+
+def _check_choice(what: str, value: str, choices: Sequence[str]) -> None:
+    """:raises PlanError: ``value`` is not one of ``choices``."""
+    if value not in choices:
+        raise PlanError(f"{what} {value!r} is not one of {', '.join(choices)}")
+
+
+def _selected(role: _Role, options: PlanOptions) -> bool:
+    """Whether the run of ``options`` starts ``role`` (its arm backend, its site)."""
+    if role.driver_only and options.arm != 'driver':
+        return False
+    return options.site == SITE_ALL or \
+        site_of(role.name, options.channel_at, options.recorder_at) == options.site
 
 
 def _parameters(role: _Role, options: PlanOptions) -> dict[str, ParamValue]:

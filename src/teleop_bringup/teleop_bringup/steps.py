@@ -13,6 +13,7 @@ import argparse
 import os
 import random
 import shutil
+import socket
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -20,8 +21,15 @@ from pathlib import Path
 from typing import Any
 
 from teleop_bringup import stop_signals
-from teleop_bringup.dds_env import DdsEnvironment, dds_environment, launcher_environment
+from teleop_bringup.dds_env import (
+    SUPER_CLIENT_ENV,
+    DdsEnvironment,
+    Discovery,
+    dds_environment,
+    launcher_environment,
+)
 from teleop_bringup.dds_profile import resolve_dds_profile
+from teleop_bringup.discovery_server import server_address, server_process
 from teleop_bringup.errors import NotCertifiedError, OutputExistsError
 from teleop_bringup.gate import Gate, certify_config, forced_warning, run_custom_data
 from teleop_bringup.node_sections import check_node_sections
@@ -36,7 +44,9 @@ from teleop_bringup.run_report import (
     print_node_stats,
     write_run_report,
 )
-from teleop_bringup.supervise import RunOutcome, start_nodes, supervise
+from teleop_bringup.site_run import SiteTiming, supervise_site
+from teleop_bringup.sites import SITE_ALL, SiteRun, other_site
+from teleop_bringup.supervise import RunOutcome, start_nodes, stop_nodes, supervise
 from teleop_bringup.workspace import package_dirs
 from teleop_core.bag import BagError
 from teleop_core.config import TeleopConfig, load_config, parse_override
@@ -64,12 +74,14 @@ class Prepared:
     config: TeleopConfig
     profile: Path | None
     profile_why: str
-    gate: Gate
+    gate: Gate | None
+    """None at the site that does not coordinate (the coordinator runs the gate)."""
     bag: Path | None
     """The bag directory given (None: a temporary one)."""
     custom_data: list[str]
     overrides: dict[str, Any]
     """The ``--set`` values."""
+    site: SiteRun
 
 
 @dataclass(frozen=True)
@@ -84,6 +96,10 @@ class Started:
     bag: Path
     monitor: StallMonitor | None
     """The host-stall monitor (with ``--diagnostics``)."""
+    server: NodeProcess | None = None
+    """The discovery server (``--discovery server``, at the coordinator)."""
+    others: tuple[str, ...] = ()
+    """The other site's nodes (a two-site run)."""
 
 
 def prepare(args: argparse.Namespace) -> Prepared:
@@ -104,6 +120,11 @@ def prepare(args: argparse.Namespace) -> Prepared:
     _check_duration(config.duration)
     check_node_sections(args.config)
     profile, why = resolve_dds_profile(args.dds_profile, args.config, os.environ)
+    site = site_run(args)
+    bag = Path(args.bag) if args.bag is not None else None
+    if not site.coordinator:
+        print('LMI gate: run by the coordinating site')
+        return Prepared(args, config, profile, why, None, bag, [], overrides, site)
     gate = certify_config(config)
     print(f'LMI gate: {gate.verdict}')
     if not gate.certified:
@@ -111,11 +132,17 @@ def prepare(args: argparse.Namespace) -> Prepared:
             raise NotCertifiedError('refusing to start: the configured delays are not '
                                     'certified (use --force to run anyway)')
         print('!' * 78 + f'\n{forced_warning(gate)}\n' + '!' * 78, file=sys.stderr)
-    bag = Path(args.bag) if args.bag is not None else None
     if bag is not None and bag.exists():
         raise OutputExistsError(f'bag directory {bag} exists already, not overwriting')
     return Prepared(args, config, profile, why, gate, bag,
-                    run_custom_data(config, args.config, gate, profile, SOURCE), overrides)
+                    run_custom_data(config, args.config, gate, profile, SOURCE), overrides, site)
+
+
+def site_run(args: argparse.Namespace) -> SiteRun:
+    """The site of this launcher (``--site all``: every node, coordinating itself)."""
+    return SiteRun(site=args.site, channel_at=args.channel_at,
+                   coordinator=args.coordinator or args.site == SITE_ALL,
+                   discovery=args.discovery, peers=tuple(args.peers))
 
 
 def _check_duration(duration: float | None) -> None:
@@ -135,17 +162,67 @@ def start(prep: Prepared) -> Started:
     run_dir = Path(tempfile.mkdtemp(prefix='teleop-run-'))
     bag = prep.bag if prep.bag is not None else run_dir / 'bag'
     bag.parent.mkdir(parents=True, exist_ok=True)
-    dds = dds_environment(args.transport, prep.profile, os.environ)
+    dds = dds_environment(args.transport, prep.profile, os.environ, _discovery(prep))
     for note in dds.notes:
         print(f'teleop-launch: {note}', file=sys.stderr)
     print(f'DDS profile: {prep.profile or "none"} ({prep.profile_why})')
     plan = launcher_plan(prep, run_dir, bag, dds)
     procs = node_processes(plan, args.config, run_dir)
     base = launcher_environment(os.environ, domain, dds, package_dirs())
+    if prep.site.discovery != 'localhost':
+        _own_environment(dds)
+    server = _start_server(prep, run_dir, base)
     print(f'starting {len(procs)} nodes on ROS_DOMAIN_ID={domain} (logs in {run_dir})',
           flush=True)
-    start_nodes(procs, {n.name: {**base, **n.env} for n in plan})
-    return Started(plan, procs, domain, run_dir, bag, _monitor(args))
+    try:
+        start_nodes(procs, {n.name: {**base, **n.env} for n in plan})
+    except BaseException:
+        if server is not None:
+            stop_nodes([server])
+        raise
+    return Started(plan, procs, domain, run_dir, bag, _monitor(args), server,
+                   _other_nodes(prep, plan))
+
+
+def _discovery(prep: Prepared) -> Discovery:
+    """The nodes' discovery: static peers, or the discovery server's address."""
+    site, args = prep.site, prep.args
+    peers = site.peers
+    if site.discovery == 'server':
+        host = '127.0.0.1' if site.coordinator else site.peers[0]
+        peers = (server_address(host, args.server_port),)
+    return Discovery(site.discovery, peers, args.discovery_explicit)
+
+
+def _own_environment(dds: DdsEnvironment) -> None:
+    """Give the launcher's own participant the nodes' discovery (set before rclpy starts).
+
+    Under a discovery server it is a super client: it must see every endpoint of the run.
+    """
+    for name in dds.unset:
+        os.environ.pop(name, None)
+    os.environ.update(dds.values)
+    if 'ROS_DISCOVERY_SERVER' in dds.values:
+        os.environ[SUPER_CLIENT_ENV] = 'TRUE'
+
+
+def _start_server(prep: Prepared, run_dir: Path, env: dict[str, str]) -> NodeProcess | None:
+    """Start the discovery server of a ``--discovery server`` run at its coordinator."""
+    if prep.site.discovery != 'server' or not prep.site.coordinator:
+        return None
+    server, server_env = server_process(prep.args.server_port, run_dir, env)
+    print(f'starting the discovery server on UDP port {prep.args.server_port}', flush=True)
+    start_nodes([server], {server.name: server_env})
+    return server
+
+
+def _other_nodes(prep: Prepared, plan: list[PlannedNode]) -> tuple[str, ...]:
+    """The nodes the other site runs (none for ``--site all``)."""
+    if not prep.site.split:
+        return ()
+    every = node_plan(PlanOptions(bag='', arm=prep.args.arm, channel_at=prep.site.channel_at))
+    ours = {n.name for n in plan}
+    return tuple(n.name for n in every if n.name not in ours)
 
 
 def launcher_plan(prep: Prepared, run_dir: Path, bag: Path,
@@ -155,7 +232,9 @@ def launcher_plan(prep: Prepared, run_dir: Path, bag: Path,
     return node_plan(PlanOptions(
         bag=str(bag), custom_data=prep.custom_data, arm=args.arm, gains=args.gains,
         duration=args.duration, overrides=prep.overrides, arm_latency=args.arm_latency,
-        stats_dir=run_dir, realtime_priority=args.realtime_priority, env=dds.values))
+        stats_dir=run_dir, realtime_priority=args.realtime_priority, env=dds.values,
+        site=prep.site.site, channel_at=prep.site.channel_at,
+        recorder_at=prep.site.recorder_at))
 
 
 def node_processes(plan: list[PlannedNode], config: str | Path,
@@ -180,9 +259,22 @@ def _monitor(args: argparse.Namespace) -> StallMonitor | None:
 def run(prep: Prepared, started: Started) -> RunOutcome:
     """Discovery, common start time, the scenario, then every node stopped in order."""
     args = prep.args
-    outcome = supervise(started.procs, {n.name for n in started.plan if n.timed},
-                        domain_id=started.domain_id, startup_timeout=args.startup_timeout,
-                        lead=args.lead, duration=prep.config.duration, monitor=started.monitor)
+    timed = {n.name for n in started.plan if n.timed}
+    try:
+        if prep.site.split:
+            timing = SiteTiming(args.startup_timeout, args.site_timeout, args.lead,
+                                prep.config.duration, args.max_clock_offset,
+                                args.allow_clock_offset)
+            outcome = supervise_site(started.procs, timed, prep.site, started.others,
+                                     started.domain_id, timing,
+                                     lambda: node_stats(started.run_dir), started.monitor)
+        else:
+            outcome = supervise(started.procs, timed, domain_id=started.domain_id,
+                                startup_timeout=args.startup_timeout, lead=args.lead,
+                                duration=prep.config.duration, monitor=started.monitor)
+    finally:
+        if started.server is not None:
+            stop_nodes([started.server])  # after every node: they may still be discovering
     with stop_signals.stopping():  # the bag is closed whatever arrives meanwhile
         _close_bag(started.bag)
     return outcome
@@ -221,6 +313,9 @@ def failed_nodes(started: Started, outcome: RunOutcome) -> list[NodeProcess]:
 def report(prep: Prepared, started: Started, outcome: RunOutcome) -> dict[str, Any]:
     """Print the node statistics, host stalls and metrics; store them with a kept bag.
 
+    The site that does not coordinate prints its node statistics only (it has handed them to
+    the coordinator, whose report holds both sites).
+
     :raises BagError: the bag cannot be opened.
     :raises NoMetricsError: the bag holds no common master/slave samples.
     """
@@ -228,6 +323,8 @@ def report(prep: Prepared, started: Started, outcome: RunOutcome) -> dict[str, A
     print('nodes:')
     stats = node_stats(started.run_dir)
     print_node_stats(stats)
+    if prep.gate is None:
+        return {'nodes': stats}
     out: dict[str, Any] = {
         'config': str(prep.args.config), 'gains': config.gains, 'start_time_ns': start_ns,
         'duration': config.duration, 'domain_id': started.domain_id,
@@ -237,6 +334,8 @@ def report(prep: Prepared, started: Started, outcome: RunOutcome) -> dict[str, A
         'nodes': stats}
     if started.monitor is not None:
         out['host_stalls'] = host_stalls(started.monitor, stats, config, start_ns)
+    if prep.site.split:
+        out['nodes'] = {**stats, **_other_site_stats(prep, started, outcome, out)}
     metrics = bag_metrics(started.bag, (start_ns, start_ns + round(config.duration * 1e9)))
     print_metrics(metrics)
     out['metrics'] = metrics.to_dict()
@@ -246,6 +345,25 @@ def report(prep: Prepared, started: Started, outcome: RunOutcome) -> dict[str, A
         path = write_run_report(prep.bag, out)
         print(f'bag: {prep.bag} (run report {path})')
     return out
+
+
+def _other_site_stats(prep: Prepared, started: Started, outcome: RunOutcome,
+                      out: dict[str, Any]) -> dict[str, Any]:
+    """Print the other site's node statistics; put both sites and the clock into ``out``."""
+    site = prep.site.site
+    other = other_site(site)
+    theirs = outcome.sites.get(other, {})
+    nodes = theirs.get('nodes', {})
+    print(f'nodes of the {other} site ({theirs.get("host", "?")}):')
+    print_node_stats(nodes)
+    out['sites'] = {
+        'coordinator': site, 'channel_at': prep.site.channel_at,
+        'discovery': prep.site.discovery, 'clock': outcome.sites.get('clock'),
+        site: {'host': socket.gethostname(), 'nodes': [p.name for p in started.procs],
+               'outcome': 'done'},
+        other: {'host': theirs.get('host'), 'nodes': sorted(nodes),
+                'outcome': theirs.get('outcome', theirs.get('error', 'unknown'))}}
+    return dict(nodes)
 
 
 def clean_up(started: Started) -> None:

@@ -12,8 +12,9 @@ import contextlib
 import signal
 import sys
 import time
-from collections.abc import Collection, Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import rclpy
 from rclpy.context import Context
@@ -31,8 +32,9 @@ from teleop_core.stalls import StallMonitor
 from teleop_core.topics import RUN_TOPICS
 from teleop_runtime.errors import LaunchError
 
-__all__ = ['RECORDER_INBOX', 'RunOutcome', 'discover_and_start', 'start_nodes', 'stop_launched',
-           'stop_nodes', 'supervise', 'wait_for_end']
+__all__ = ['RECORDER_INBOX', 'RunOutcome', 'discover_and_start', 'set_start_time', 'start_nodes',
+           'stop_launched', 'stop_nodes', 'supervise', 'wait_for_end', 'wait_for_graph',
+           'wait_for_nodes', 'wait_until_spinning']
 
 RECORDER_INBOX = 'recorder_inbox'
 """Graph name of the node that holds the recorder's subscriptions (teleop_runtime.inbox)."""
@@ -52,6 +54,8 @@ class RunOutcome:
     """Why the start-up failed (a node died, was not discovered or refused the start time)."""
     stopped_by: int | None = None
     """The stop signal that interrupted the run (SIGINT, SIGTERM or SIGHUP)."""
+    sites: dict[str, Any] = field(default_factory=dict)
+    """Of a two-site run: the clock offset and the other site's node statistics."""
 
     @property
     def interrupted(self) -> bool:
@@ -95,15 +99,22 @@ def stop_launched() -> None:
 
 def supervise(procs: Sequence[NodeProcess], timed: Collection[str], *, domain_id: int,
               startup_timeout: float, lead: float, duration: float,
-              monitor: StallMonitor | None = None) -> RunOutcome:
+              monitor: StallMonitor | None = None,
+              begin: Callable[[], int] | None = None) -> RunOutcome:
     """Run the started ``procs`` through the scenario and stop them, whatever happens.
 
     :param timed: names of the nodes that get the common start time.
     :param monitor: host-stall monitor, running while the scenario runs.
+    :param begin: discovers the nodes and sets their start time, which it returns (default:
+        :func:`discover_and_start`; a site of a two-site run brings its own).
     """
     outcome = RunOutcome()
     try:
-        outcome.start_ns = discover_and_start(procs, timed, domain_id, startup_timeout, lead)
+        if begin is None:
+            outcome.start_ns = discover_and_start(procs, timed, domain_id, startup_timeout,
+                                                  lead)
+        else:
+            outcome.start_ns = begin()
         print(f'running for {duration:g} s ...', flush=True)
         if monitor is not None:
             monitor.start()
@@ -150,11 +161,11 @@ def discover_and_start(procs: Sequence[NodeProcess], timed: Collection[str], dom
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(probe)
         deadline = time.monotonic() + timeout
-        _wait_for_nodes(probe, procs, deadline, timeout)
-        _wait_for_graph(probe, procs, deadline)
-        clients = _wait_until_spinning(probe, executor, [p.name for p in procs], deadline)
+        wait_for_nodes(probe, procs, deadline, timeout)
+        wait_for_graph(probe, procs, deadline)
+        clients = wait_until_spinning(probe, executor, [p.name for p in procs], deadline)
         start_ns = time.time_ns() + round(lead * 1e9)
-        _set_start_time(executor, {n: c for n, c in clients.items() if n in timed}, start_ns)
+        set_start_time(executor, {n: c for n, c in clients.items() if n in timed}, start_ns)
         executor.shutdown()
         probe.destroy_node()  # type: ignore[no-untyped-call]
         return start_ns
@@ -170,10 +181,10 @@ def _raise_if_died(procs: Iterable[NodeProcess]) -> None:
                           f'{dead[0].returncode}); see {dead[0].log}')
 
 
-def _wait_for_nodes(probe: Node, procs: Sequence[NodeProcess], deadline: float,
-                    timeout: float) -> None:
-    """Wait until the graph lists every node of ``procs``."""
-    names = {p.name for p in procs}
+def wait_for_nodes(probe: Node, procs: Sequence[NodeProcess], deadline: float,
+                   timeout: float, others: Collection[str] = ()) -> None:
+    """Wait until the graph lists every node of ``procs`` and ``others`` (another site's)."""
+    names = {p.name for p in procs} | set(others)
     while True:
         _raise_if_died(procs)
         missing = names - set(probe.get_node_names())
@@ -185,7 +196,7 @@ def _wait_for_nodes(probe: Node, procs: Sequence[NodeProcess], deadline: float,
         time.sleep(2 * _POLL)
 
 
-def _wait_for_graph(probe: Node, procs: Sequence[NodeProcess], deadline: float) -> None:
+def wait_for_graph(probe: Node, procs: Sequence[NodeProcess], deadline: float) -> None:
     """Wait until every recorded topic has a publisher and the recorder among its subscribers.
 
     The bag must hold each topic from t = 0: a reader matched after the first samples gets them
@@ -207,7 +218,7 @@ def _wait_for_graph(probe: Node, procs: Sequence[NodeProcess], deadline: float) 
         time.sleep(_POLL)
 
 
-def _wait_until_spinning(probe: Node, executor: SingleThreadedExecutor, names: Sequence[str],
+def wait_until_spinning(probe: Node, executor: SingleThreadedExecutor, names: Sequence[str],
                          deadline: float) -> dict[str, AsyncParameterClient]:
     """Parameter clients of ``names``, once every node answers one parameter request.
 
@@ -222,7 +233,7 @@ def _wait_until_spinning(probe: Node, executor: SingleThreadedExecutor, names: S
     return clients
 
 
-def _set_start_time(executor: SingleThreadedExecutor,
+def set_start_time(executor: SingleThreadedExecutor,
                     clients: Mapping[str, AsyncParameterClient], start_ns: int) -> None:
     """Set ``start_time_ns`` on every node of ``clients``.
 
