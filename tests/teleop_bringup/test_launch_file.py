@@ -26,6 +26,7 @@ from teleop_bringup import steps
 from teleop_bringup.cli import parse_args
 from teleop_bringup.dds_env import RANGE_ENV, TRANSPORT_ENV, dds_environment
 from teleop_bringup.dds_profile import PROFILE_ENV
+from teleop_bringup.sites import SiteOptionError
 from teleop_runtime.runner import RT_PRIORITY_ENV
 
 REPO = Path(__file__).resolve().parents[2]
@@ -324,3 +325,32 @@ def test_node_scoped_arguments_beat_the_file_section_and_a_wildcard_dict_does_no
     assert arm('--params-file', str(wildcard)) == 'sim'  # the /** dict loses
     assert arm('-p', 'slave:arm:=driver') == 'driver'
     assert arm(before=('-p', 'slave:arm:=driver')) == 'sim'  # before the file: the file wins
+
+
+@pytest.mark.parametrize(('site', 'channel_at'), [('master', 'master'), ('slave', 'master'),
+                                                  ('slave', 'slave')])
+def test_a_site_starts_the_nodes_teleop_launch_starts_there(
+        launch_file: types.ModuleType, monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+        site: str, channel_at: str) -> None:
+    """site:= selects with the plan of teleop-launch --site (recorder at the master site)."""
+    coordinator = ['--coordinator'] if site == 'master' else []
+    launcher = _launcher_nodes(tmp_path, '--site', site, '--channel-at', channel_at,
+                               *coordinator)
+    nodes = _nodes(launch_file, monkeypatch, site=site, channel_at=channel_at,
+                   peers='10.0.0.9', start_time_ns='1700000000000000000')
+    assert {n.name for n in nodes} == set(launcher)
+    assert ('channel' in launcher) == (channel_at == site)
+    assert ('recorder' in launcher) == (site == 'master')
+    for node in nodes:
+        # Subnet discovery with the static peer, and the one start time both hosts were given.
+        assert node.additional_env[RANGE_ENV] == 'SUBNET', node
+        assert node.additional_env['ROS_STATIC_PEERS'] == '10.0.0.9', node
+        if node.name in TIMED:
+            assert _values(node)['start_time_ns'] == 1700000000000000000
+
+
+def test_a_site_with_localhost_discovery_stops_the_launch(
+        launch_file: types.ModuleType, monkeypatch: pytest.MonkeyPatch) -> None:
+    with pytest.raises(SiteOptionError, match='cannot reach the other site'):
+        _nodes(launch_file, monkeypatch, site='slave', discovery='localhost')
+    assert _nodes(launch_file, monkeypatch, site='slave', discovery='subnet')

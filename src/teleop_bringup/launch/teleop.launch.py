@@ -10,7 +10,12 @@ The nodes, their parameters and their environment come from
 :func:`teleop_bringup.plan.node_plan`, as in ``teleop-launch``. The LMI gate runs first:
 uncertified delays stop the launch unless ``force:=true``. Without the launcher's
 after-discovery handshake, every timed node gets the same ``start_time_ns`` = launch time +
-``startup`` seconds.
+``startup`` seconds, or the ``start_time_ns:=`` given.
+
+``site:=master|slave`` starts one site's nodes only, selected by the same plan as
+``teleop-launch --site`` (``channel_at:=``, ``recorder_at:=``), with ``discovery:=subnet``
+(``peers:=HOST[,HOST]``) or ``discovery:=server`` (``peers:=HOST:PORT`` of a discovery server
+you run). Give both hosts the same ``start_time_ns:=``: the launch file has no hand-over.
 
 The launch is all or nothing, as ``teleop-launch`` is: when any node exits (it died, or was
 killed) the whole launch shuts down, and so it does when the scenario has ended (startup +
@@ -35,16 +40,27 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
-from teleop_bringup.dds_env import DEFAULT_TRANSPORT, TRANSPORTS, dds_environment
+from teleop_bringup.dds_env import DEFAULT_TRANSPORT, TRANSPORTS, Discovery, dds_environment
 from teleop_bringup.dds_profile import resolve_dds_profile
 from teleop_bringup.errors import NotCertifiedError
 from teleop_bringup.gate import certify_config, run_custom_data
 from teleop_bringup.plan import PlanOptions, node_plan, param_args
+from teleop_bringup.sites import (
+    DEFAULT_CHANNEL_AT,
+    DISCOVERY,
+    SITE_ALL,
+    SITE_CHOICES,
+    SITES,
+    check_site_options,
+    default_discovery,
+    parse_peers,
+)
 from teleop_core.config import load_config
 
 _DEFAULT_CONFIG = str(Path(__file__).resolve().parent.parent / 'config' / 'teleop.yaml')
 _ARGS = ('config', 'gains', 'duration', 'arm', 'bag', 'force', 'startup', 'realtime_priority',
-         'transport', 'dds_profile')
+         'transport', 'dds_profile', 'site', 'channel_at', 'recorder_at', 'discovery', 'peers',
+         'start_time_ns')
 _END_MARGIN = 1.0
 """s after the scenario end before the shutdown: the last samples reach the bag."""
 
@@ -60,13 +76,15 @@ def _nodes(context: Any) -> list[Any]:
         raise NotCertifiedError(f'the configured delays are not certified: {gate.message} '
                                 '(force:=true to run)')
     profile, _ = resolve_dds_profile(arg['dds_profile'] or None, arg['config'], os.environ)
-    dds = dds_environment(arg['transport'], profile, os.environ)
+    dds = dds_environment(arg['transport'], profile, os.environ, _discovery(arg))
+    start = int(arg['start_time_ns']) if arg['start_time_ns'] else \
+        time.time_ns() + round(float(arg['startup']) * 1e9)
     plan = node_plan(PlanOptions(
         bag=arg['bag'], custom_data=run_custom_data(config, arg['config'], gate, profile,
                                                     'ros2 launch'),
-        arm=arg['arm'], gains=gains, duration=duration,
-        start_time_ns=time.time_ns() + round(float(arg['startup']) * 1e9),
-        realtime_priority=int(arg['realtime_priority']), env=dds.values))
+        arm=arg['arm'], gains=gains, duration=duration, start_time_ns=start,
+        realtime_priority=int(arg['realtime_priority']), env=dds.values, site=arg['site'],
+        channel_at=arg['channel_at'], recorder_at=arg['recorder_at']))
     unset: list[Any] = [UnsetEnvironmentVariable(name) for name in dds.unset]
     # The parameter file, then the node's values as -p <node>:<key>:= arguments, all in
     # ros_arguments: rcl lets the later one win, and launch_ros puts its parameters (a dict is
@@ -76,9 +94,22 @@ def _nodes(context: Any) -> list[Any]:
                   additional_env=n.env,
                   output='screen', on_exit=Shutdown(reason=f"node '{n.name}' exited"))
              for n in plan]
-    end = TimerAction(period=float(arg['startup']) + config.duration + _END_MARGIN,
+    end = TimerAction(period=max(0.0, (start - time.time_ns()) / 1e9) + config.duration +
+                      _END_MARGIN,
                       actions=[Shutdown(reason='the scenario has ended')])
     return [*unset, *nodes, end]
+
+
+def _discovery(arg: dict[str, str]) -> Discovery:
+    """The discovery of the nodes, checked as ``teleop-launch`` checks its options.
+
+    :raises SiteOptionError: a combination that cannot work (localhost for one site, ...).
+    """
+    mode = arg['discovery'] or default_discovery(arg['site'])
+    peers = parse_peers(arg['peers'] or None)
+    # As the site that does not coordinate: the launch file starts no discovery server.
+    check_site_options(arg['site'], mode, peers, coordinator=False, clock_options=False)
+    return Discovery(mode, peers, explicit=bool(arg['discovery']))
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -106,5 +137,20 @@ def generate_launch_description() -> LaunchDescription:
                               description="Fast DDS XML profile of the nodes; '' = the one in "
                               "the environment, else fastdds.xml beside config; 'none' = Fast "
                               'DDS defaults'),
+        DeclareLaunchArgument('site', default_value=SITE_ALL,
+                              description=f"which nodes: {' | '.join(SITE_CHOICES)}"),
+        DeclareLaunchArgument('channel_at', default_value=DEFAULT_CHANNEL_AT,
+                              description=f"site of the channel ({' | '.join(SITES)})"),
+        DeclareLaunchArgument('recorder_at', default_value='master',
+                              description=f"site of the recorder ({' | '.join(SITES)})"),
+        DeclareLaunchArgument('discovery', default_value='',
+                              description=f"{' | '.join(DISCOVERY)}; '' = localhost for "
+                              'site:=all, subnet for a site'),
+        DeclareLaunchArgument('peers', default_value='',
+                              description='subnet: HOST[,HOST] (ROS_STATIC_PEERS); server: '
+                              'HOST:PORT of the discovery server'),
+        DeclareLaunchArgument('start_time_ns', default_value='',
+                              description="scenario start of the timed nodes, ns since the "
+                              "epoch; '' = launch time + startup (give both sites the same)"),
     ]
     return LaunchDescription([*args, OpaqueFunction(function=_nodes)])
