@@ -22,7 +22,8 @@ def test_long_lists_are_cut_to_fit_and_say_how_long_they_were() -> None:
     remote = small['slave']['remote']
     assert remote['late'] == late[:len(remote['late'])]
     assert remote['late_cut'] == 50_000
-    assert remote['lost'] == 0 and small['slave']['cpu'] == {'cpu_share': 0.1}
+    assert remote['lost'] == 0
+    assert small['slave']['cpu'] == {'cpu_share': 0.1}
 
 
 def test_statistics_that_cannot_fit_become_an_error() -> None:

@@ -91,6 +91,7 @@ class TwoSites:
 
     @property
     def report(self) -> dict[str, Any]:
+        """teleop_run.json of the coordinator (both launchers must have ended well)."""
         assert self.codes == (0, 0), self.out
         report: dict[str, Any] = json.loads((self.bag / 'teleop_run.json').read_text())
         return report
