@@ -33,12 +33,13 @@ from rclpy.utilities import try_shutdown
 from std_msgs.msg import String
 
 from teleop_bringup.processes import NodeProcess
+from teleop_bringup.security import LAUNCHER_PROBE
 from teleop_runtime.errors import LaunchError
 
 __all__ = ['COORDINATOR_NODE', 'FOLLOWER_NODE', 'HELLO_TOPIC', 'MAX_STATS_BYTES', 'PING_TOPIC',
            'PONG_TOPIC', 'START_TOPIC', 'STATS_TOPIC', 'SiteLink', 'bounded']
 
-COORDINATOR_NODE = 'teleop_launch_probe'
+COORDINATOR_NODE = LAUNCHER_PROBE
 """The coordinator's node: the name of the one-host launcher's probe (same SROS2 profile)."""
 FOLLOWER_NODE = 'teleop_launch_follower'
 HELLO_TOPIC = '/teleop_launch/hello'

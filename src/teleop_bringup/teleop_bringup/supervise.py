@@ -28,6 +28,7 @@ from rclpy.utilities import try_shutdown
 from teleop_bringup import stop_signals
 from teleop_bringup.plan import RECORDER, stop_order
 from teleop_bringup.processes import NodeProcess
+from teleop_bringup.security import LAUNCHER_PROBE
 from teleop_core.stalls import StallMonitor
 from teleop_core.topics import RUN_TOPICS
 from teleop_runtime.errors import LaunchError
@@ -156,7 +157,7 @@ def discover_and_start(procs: Sequence[NodeProcess], timed: Collection[str], dom
     # No rclpy signal handlers: the launcher's own (teleop_bringup.stop_signals) stop the run.
     rclpy.init(context=ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
     try:
-        probe = rclpy.create_node('teleop_launch_probe', context=ctx,
+        probe = rclpy.create_node(LAUNCHER_PROBE, context=ctx,
                                   start_parameter_services=False, enable_rosout=False)
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(probe)
