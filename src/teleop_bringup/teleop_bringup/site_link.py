@@ -111,8 +111,14 @@ class SiteLink:
         for topic in ours:
             self._pubs[topic] = self.node.create_publisher(String, topic, _qos(topic))
         self._handlers: dict[str, Handler] = {}
-        for topic in theirs:
-            self.node.create_subscription(String, topic, self._taker(topic), _qos(topic))
+        self._subs = {topic: self.node.create_subscription(String, topic, self._taker(topic),
+                                                           _qos(topic)) for topic in theirs}
+
+    def matched(self, topic: str) -> bool:
+        """Whether ``topic`` is matched with the other launcher (a volatile message gets there)."""
+        if topic in self._pubs:
+            return bool(self._pubs[topic].get_subscription_count() > 0)
+        return bool(self._subs[topic].get_publisher_count() > 0)
 
     def _taker(self, topic: str) -> Callable[[Any], None]:
         def take(msg: Any) -> None:

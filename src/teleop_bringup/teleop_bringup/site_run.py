@@ -130,7 +130,7 @@ class _Coordinator:
         self.clock = self._measure_clock()
         start_ns = time.time_ns() + round((t.lead + SITE_LEAD) * 1e9)
         link.send(START_TOPIC, {'run': self.run_id, 'start_time_ns': start_ns,
-                                'site': self.site.site})
+                                'site': self.site.site, 'clock': self.clock.to_dict()})
         set_start_time(link.executor, {n: c for n, c in clients.items() if n in self.timed},
                        start_ns)
         started = link.spin_until(lambda: self._hello_state() in ('started', 'failed'),
@@ -172,10 +172,19 @@ class _Coordinator:
         return seq in self.pongs
 
     def _measure_clock(self) -> OffsetEstimate:
-        """:data:`CLOCK_PROBES` round trips, one at a time; refuse an offset above the bound."""
-        for seq in range(CLOCK_PROBES):
-            self.link.send(PING_TOPIC, {'run': self.run_id, 'seq': seq, 't0': time.time_ns()})
-            self.link.spin_until(partial(self._answered, seq), _PROBE_TIMEOUT, self.procs)
+        """:data:`CLOCK_PROBES` round trips, one at a time; refuse an offset above the bound.
+
+        The probes are volatile: sent only once both probe topics are matched, and a lost one
+        is sent again (up to twice as many in all).
+        """
+        link = self.link
+        link.spin_until(lambda: link.matched(PING_TOPIC) and link.matched(PONG_TOPIC),
+                        self.timing.startup_timeout, self.procs)
+        for seq in range(2 * CLOCK_PROBES):
+            if len(self.pongs) >= CLOCK_PROBES:
+                break
+            link.send(PING_TOPIC, {'run': self.run_id, 'seq': seq, 't0': time.time_ns()})
+            link.spin_until(partial(self._answered, seq), _PROBE_TIMEOUT, self.procs)
         try:
             est = estimate_offset(list(self.pongs.values()))
             print(check_offset(est, self.timing.clock_bound_ms, self.timing.allow_clock_offset),
@@ -254,6 +263,9 @@ class _Follower:
                               f'{(time.time_ns() - start_ns) / 1e6:.0f} ms in the past (clocks '
                               'apart, or a stale start)')
         self.run_id = str(start['run'])
+        clock = start.get('clock', {})
+        print(f"this site's clock is {clock.get('offset_ms', float('nan')):+.3f} ms ahead of the "
+              "coordinator's (measured there)", flush=True)
         set_start_time(link.executor, {n: c for n, c in clients.items() if n in self.timed},
                        start_ns)
         link.send(HELLO_TOPIC, {**self.hello, 'state': 'started'})
