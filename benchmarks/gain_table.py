@@ -20,7 +20,7 @@ from teleop_core.schema import GAIN_PRESETS
 from teleop_core.sim import SimResult, simulate
 
 REFERENCE = {'timing.dt': 1.25e-4, 'timing.publish_rate': 8000.0, 'timing.reconstruction': 'zoh'}
-"""The continuous reference: agrees with dt = 6.25e-5 s / 16 kHz to 0.15 % (docs/sampled_link.md)."""
+"""The continuous reference; it agrees with dt = 6.25e-5 s / 16 kHz to 0.15 % (sampled_link.md)."""
 
 
 def _late(r: SimResult) -> tuple[float, float]:
