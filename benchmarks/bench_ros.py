@@ -115,6 +115,7 @@ def run(duration: float, gains: str | None, arm: str, latency: float, *, domain:
     report: dict[str, Any] = json.loads((bag / 'teleop_run.json').read_text())
     report['steady_cpu'] = {_name(kids[p]): (c1[p] - c0[p]) / (w1 - w0) for p in kids}
     report['launcher_output'] = text
+    report['bag'] = str(bag)
     return report
 
 

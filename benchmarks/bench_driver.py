@@ -1,0 +1,226 @@
+"""The driver path over DDS: driver rate x command latency x gain preset against sim mode.
+
+Each run is a real ``teleop-launch --arm driver`` (side nodes, one ``arm_sim`` per side, channel,
+operator, recorder; each run in its own ROS domain, taken under ``flock /tmp/teleop-dds.lock``
+so that runs of other checkouts do not overlap), plus the sim-mode run of each preset as the
+reference. It prints one row per run: driver rate, added command latency, preset, whether the
+certificate covers the combination, rms tau of the master joint 1 (absolute and relative to the
+preset's sim-mode run), the share of torque samples at the limit after the transient (both sides,
+both joints) and mean |e1|. A measurement, not a test (docs/driver.md).
+
+    python benchmarks/bench_driver.py [--rates 1000,500] [--latencies 0,0.001]
+        [--gains low,baseline,high] [--duration 10] [--side-param NAME=VALUE ...]
+
+The driver rate is ``timing.publish_rate``: ``arm_sim`` publishes its joint states at that rate
+and the side commands once per state. ``--side-param`` sets a parameter of the ``/master`` and
+``/slave`` sections (``driver_prediction_lead=-1`` turns the state prediction off).
+"""
+
+from __future__ import annotations
+
+import argparse
+import fcntl
+import json
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_ros import CONFIG, run  # noqa: E402
+
+from teleop_core.config import TeleopConfig, load_config  # noqa: E402
+from teleop_core.report import scan_bag  # noqa: E402
+
+LOCK = Path('/tmp/teleop-dds.lock')
+TRANSIENT_S = 1.0
+"""Samples before this scenario time are the transient, left out of the saturation share."""
+
+
+@dataclass(frozen=True)
+class Row:
+    """One run of the table."""
+
+    arm: str
+    rate_hz: float | None
+    latency_s: float | None
+    gains: str
+    certified: str
+    rms_tau: float
+    rms_rel_sim: float | None
+    sat_share: float
+    mean_e1: float
+    settling: float | None
+    cpu_cores: float
+    load: float
+
+
+def certified(config: TeleopConfig, rate_hz: float | None, latency_s: float | None) -> str:
+    """'yes' / 'no' from the driver certificate, 'n/a' while ``teleop_lmi`` has none.
+
+    The one place that asks the certificate about a driver combination; a sim-mode row asks the
+    sim-mode certificate.
+    """
+    import teleop_lmi
+
+    if rate_hz is None or latency_s is None:
+        return 'yes' if teleop_lmi.certify(config, condition='sound').certified else 'no'
+    certify_driver = getattr(teleop_lmi, 'certify_driver', None)
+    if certify_driver is None:
+        return 'n/a'
+    verdict = certify_driver(config, rate_hz, latency_s)
+    return 'yes' if bool(getattr(verdict, 'certified', verdict)) else 'no'
+
+
+def saturation_share(bag: Path, limit: float, after_s: float = TRANSIENT_S) -> float:
+    """Share of the joint-state samples after ``after_s`` with any joint torque at the limit."""
+    series = scan_bag(bag, series=True, max_points=10**7).series
+    assert series is not None
+    a = series.arrays()
+    keep = a['t'] >= after_s
+    tau = np.hstack((a['tau_master'], a['tau_slave']))[keep]
+    if not len(tau):
+        return float('nan')
+    return float(np.mean(np.any(np.abs(tau) >= limit * (1.0 - 1e-9), axis=1)))
+
+
+@contextmanager
+def dds_lock() -> Iterator[None]:
+    """Hold the machine's DDS-run lock (shared with ``flock /tmp/teleop-dds.lock``)."""
+    with LOCK.open('a') as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def side_config(base: Path, side_params: dict[str, Any], tmp: Path) -> Path:
+    """A copy of ``base`` with ``side_params`` set in the /master and /slave sections."""
+    if not side_params:
+        return base
+    doc = yaml.safe_load(base.read_text())
+    for node in ('/master', '/slave'):
+        doc.setdefault(node, {}).setdefault('ros__parameters', {}).update(side_params)
+    out = tmp / 'config.yaml'
+    out.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return out
+
+
+class Bench:
+    """Runs the grid; one ROS domain per run, cycling over the checkout's range."""
+
+    def __init__(self, args: argparse.Namespace):
+        self.args = args
+        self.tmp = Path(tempfile.mkdtemp(prefix='bench-driver-'))
+        side_params = dict(_parse_assignment(s) for s in args.side_param or [])
+        self.config_path = side_config(args.config, side_params, self.tmp)
+        self.domains = iter(range(args.domain_first, args.domain_last + 1))
+        self.sim_rms: dict[str, float] = {}
+
+    def _domain(self) -> int:
+        try:
+            return next(self.domains)
+        except StopIteration:
+            self.domains = iter(range(self.args.domain_first, self.args.domain_last + 1))
+            return next(self.domains)
+
+    def one(self, gains: str, rate: float | None, latency: float | None) -> Row:
+        """Run one combination (rate None: the sim-mode reference) and measure it."""
+        a = self.args
+        extra = ['--force']
+        if rate is not None:
+            extra += ['--set', f'timing.publish_rate={float(rate)!r}']
+        config = load_config(self.config_path, gains=gains, overrides=(
+            None if rate is None else {'timing.publish_rate': float(rate)}))
+        load = os.getloadavg()[0]
+        with dds_lock():
+            rep = run(a.duration, gains, 'sim' if rate is None else 'driver', latency or 0.0,
+                      domain=self._domain(), extra=extra, config=self.config_path)
+        m = rep['metrics']
+        rms = float(m['rms_tau_m1'])
+        if rate is None:
+            self.sim_rms[gains] = rms
+        ref = self.sim_rms.get(gains)
+        bag = Path(rep['bag'])
+        return Row('sim' if rate is None else 'driver', rate, latency, gains,
+                   certified(config, rate, latency), rms, None if ref is None else rms / ref,
+                   saturation_share(bag, config.controller.torque_limit),
+                   float(m['mean_abs_e1']), m['settling_time'],
+                   float(sum(rep['steady_cpu'].values())), load)
+
+    def grid(self) -> Iterator[Row]:
+        """The sim reference of each preset, then its driver combinations."""
+        a = self.args
+        for gains in a.gains:
+            if not a.no_sim:
+                yield self.one(gains, None, None)
+            for rate in a.rates:
+                for latency in a.latencies:
+                    yield self.one(gains, rate, latency)
+
+
+def _parse_assignment(text: str) -> tuple[str, Any]:
+    name, sep, value = text.partition('=')
+    if not sep:
+        raise argparse.ArgumentTypeError(f'expected NAME=VALUE, got {text!r}')
+    return name, yaml.safe_load(value)
+
+
+def _floats(text: str) -> list[float]:
+    return [float(x) for x in text.split(',') if x]
+
+
+HEADER = (f"{'arm':6s} {'rate Hz':>7s} {'lat ms':>6s} {'gains':8s} {'cert':>4s} "
+          f"{'rms tau':>7s} {'/sim':>5s} {'sat>1s':>6s} {'mean|e1|':>8s} {'settle':>6s} "
+          f"{'cpu':>4s} {'load':>4s}")
+
+
+def format_row(r: Row) -> str:
+    """One line of the table."""
+    rate = '-' if r.rate_hz is None else f'{r.rate_hz:.0f}'
+    lat = '-' if r.latency_s is None else f'{r.latency_s * 1e3:.1f}'
+    rel = '-' if r.rms_rel_sim is None else f'{r.rms_rel_sim:.2f}'
+    settle = 'none' if r.settling is None else f'{r.settling:.2f}'
+    return (f'{r.arm:6s} {rate:>7s} {lat:>6s} {r.gains:8s} {r.certified:>4s} '
+            f'{r.rms_tau:7.1f} {rel:>5s} {r.sat_share:6.3f} {r.mean_e1:8.4f} {settle:>6s} '
+            f'{r.cpu_cores:4.2f} {r.load:4.1f}')
+
+
+def main() -> None:
+    """Command line."""
+    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p.add_argument('--config', type=Path, default=CONFIG)
+    p.add_argument('--rates', type=_floats, default=[1000.0, 500.0],
+                   help='driver rates, Hz (timing.publish_rate; 1 / (rate dt) an integer)')
+    p.add_argument('--latencies', type=_floats, default=[0.0, 0.001],
+                   help="added command latency of the arm_sim nodes, s")
+    p.add_argument('--gains', type=lambda s: s.split(','), default=['low', 'baseline', 'high'])
+    p.add_argument('--duration', type=float, default=10.0)
+    p.add_argument('--side-param', action='append', metavar='NAME=VALUE',
+                   help='parameter of the /master and /slave sections (repeatable)')
+    p.add_argument('--no-sim', action='store_true', help='skip the sim-mode reference runs')
+    p.add_argument('--domain-first', type=int, default=150)
+    p.add_argument('--domain-last', type=int, default=169)
+    p.add_argument('--json', type=Path, help='also write the rows here (JSON lines)')
+    args = p.parse_args()
+    print(f'driver path over DDS, {args.duration:g} s runs, config {args.config}, side '
+          f'parameters {args.side_param or "as in the file"}; load = 1-min load average before '
+          'the run, cpu = steady-state cores of the nodes', flush=True)
+    print(HEADER, flush=True)
+    for row in Bench(args).grid():
+        print(format_row(row), flush=True)
+        if args.json:
+            with args.json.open('a') as f:
+                f.write(json.dumps(asdict(row)) + '\n')
+
+
+if __name__ == '__main__':
+    main()
