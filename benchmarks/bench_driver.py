@@ -34,10 +34,10 @@ import numpy as np
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_ros import CONFIG, run  # noqa: E402
+from bench_ros import CONFIG, run
 
-from teleop_core.config import TeleopConfig, load_config  # noqa: E402
-from teleop_core.report import scan_bag  # noqa: E402
+from teleop_core.config import TeleopConfig, load_config
+from teleop_core.report import scan_bag
 
 LOCK = Path('/tmp/teleop-dds.lock')
 TRANSIENT_S = 1.0

@@ -35,10 +35,10 @@ ALL_NODE_PARAMS = [p for _, cls, side in NODES for p in node_params(cls, side)]
 
 _COMMON = {'qos.reliability', 'qos.depth', 'stats_file'}
 _SIDE = {'arm', 'start_time_ns', 'loop_rate', 'controller_state_rate', 'driver_prediction_lead',
-         'topics.joint_states', 'topics.remote_state', 'topics.controller_state',
-         'topics.command', *_COMMON}
+         'driver_command', 'topics.joint_states', 'topics.remote_state',
+         'topics.controller_state', 'topics.command', 'topics.impedance_command', *_COMMON}
 _ARM = {'start_time_ns', 'loop_rate', 'command_latency', 'command_timeout',
-        'topics.joint_states', 'topics.command', *_COMMON}
+        'topics.joint_states', 'topics.command', 'topics.impedance_command', *_COMMON}
 # The names are public: the launcher, the launch file and users set them (-p node:name:=value).
 PUBLIC_NAMES = {
     'master': _SIDE | {'topics.operator_force'},

@@ -42,6 +42,8 @@ __all__ = [
     'controller_vector',
     'receive_remote',
     'side_control',
+    'sliding_gain',
+    'sliding_torque',
 ]
 
 # Side state vector: arm, estimates and the held remote sample.
@@ -76,6 +78,25 @@ def _exact_leak(x: float, u: float, leak: float, h: float) -> float:
 
 
 @njit
+def sliding_gain(cp: np.ndarray, theta: float, sig2: float) -> float:
+    """The smooth part of eq:control's gain on r: k + theta_hat ||sigma||^2 / (2 a^2)."""
+    a = cp[C_A]
+    return float(cp[C_K] + theta * sig2 / (2.0 * a * a))
+
+
+@njit
+def sliding_torque(gain: float, d: float, eps: float, r0: float, r1: float
+                   ) -> tuple[float, float]:
+    """eq:control before saturation: (gain + d / (||r|| + eps)) r, with eps = e^{-a t}.
+
+    The side's controller and a driver that runs the law at its own rate
+    (:mod:`teleop_core.impedance`) both evaluate it here.
+    """
+    g = gain + d / (math.sqrt(r0 * r0 + r1 * r1) + eps)
+    return g * r0, g * r1
+
+
+@njit
 def side_control(cp: np.ndarray, centers: np.ndarray, s: np.ndarray, t: float, h: float,
                  out: np.ndarray) -> None:
     """One controller period at time ``t``: torque into ``out``, estimates advanced in ``s``.
@@ -102,8 +123,7 @@ def side_control(cp: np.ndarray, centers: np.ndarray, s: np.ndarray, t: float, h
     rn = math.sqrt(rr)
     ea = math.exp(-a * t)
     theta, d = s[S_THETA], s[S_D]
-    gain = cp[C_K] + theta * sig2 / (2.0 * a * a) + d / (rn + ea)
-    t0, t1 = gain * r0, gain * r1
+    t0, t1 = sliding_torque(sliding_gain(cp, theta, sig2), d, ea, r0, r1)
     theta_new = _exact_leak(theta, cp[C_LAM] / (2.0 * a * a) * rr * sig2, cp[C_PSI], h)
     d_new = _exact_leak(d, cp[C_GAMMA] * rr / (rn + ea), cp[C_UPS], h)
     if not (math.isfinite(t0) and math.isfinite(t1) and math.isfinite(theta_new)

@@ -46,6 +46,8 @@ class Reason(StrEnum):
     FUTURE = 'future'
     STALE = 'stale'
     NOT_MONOTONIC = 'not_monotonic'
+    GAIN = 'gain'
+    """A negative gain in a driver's impedance command (:mod:`teleop_core.impedance`)."""
 
 
 def _vector(value: object, sizes: tuple[int, ...]) -> np.ndarray | Reason:

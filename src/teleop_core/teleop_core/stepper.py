@@ -27,6 +27,8 @@ from teleop_core.controller import (
     AdaptiveController,
     side_control,
 )
+from teleop_core.errors import SampleError
+from teleop_core.impedance import COMMAND_SIZE, advance_impedance, command_from_controller
 from teleop_core.validate import vec2
 
 __all__ = ['ArmStepper', 'SideStepper', 'side_advance', 'side_step', 'warm_kernels']
@@ -180,7 +182,8 @@ class ArmStepper:
 
     This is the simulated hardware behind a ros2_control-like topic interface: a torque command is
     held until the next one, and the operator (master) or environment force comes from
-    :meth:`set_external_force`.
+    :meth:`set_external_force`. An impedance command (:meth:`command_impedance`) is held the same
+    way, its law evaluated at every step (:mod:`teleop_core.impedance`).
 
     :param config: the validated scenario.
     :param side: which arm (geometry, impedance, friction, initial state).
@@ -194,6 +197,11 @@ class ArmStepper:
         self.k = 0
         self.x = np.array([sc.q0[0], sc.q0[1], sc.qd0[0], sc.qd0[1]], dtype=np.float64)
         self.tau = np.zeros(2)
+        self.limit = config.controller.torque_limit
+        self.impedance: np.ndarray | None = None
+        """The impedance command held (None: the torque command is)."""
+        self.impedance_faults = 0
+        """Steps whose impedance law was not finite (zero torque there)."""
 
     @property
     def t_ns(self) -> int:
@@ -201,11 +209,24 @@ class ArmStepper:
         return self.k * self.h_ns
 
     def command(self, tau: object) -> None:
-        """Hold a new torque command.
+        """Hold a new torque command (it replaces a held impedance command).
 
         :raises SampleError: malformed or non-finite command.
         """
         self.tau = vec2(tau, 'torque command')
+        self.impedance = None
+
+    def command_impedance(self, cmd: object) -> None:
+        """Hold an impedance command, checked by the caller (:func:`impedance.check_command`).
+
+        :raises SampleError: not :data:`impedance.COMMAND_SIZE` numbers.
+        """
+        arr = np.array(cmd, dtype=np.float64).reshape(-1)
+        if arr.shape != (COMMAND_SIZE,):
+            raise SampleError(f'impedance command must have {COMMAND_SIZE} elements, '
+                              f'got {arr.shape[0]}')
+        self.impedance = arr
+        self.tau = self.tau.copy()  # written in place by the law from now on
 
     def set_external_force(self, fx: float, fy: float) -> None:
         """Task-space force on the end effector on top of the configured constant one.
@@ -219,7 +240,12 @@ class ArmStepper:
 
         :raises ArmDivergedError: the arm state stopped being finite.
         """
-        self.arm.advance(self.x, self.tau, self.k, n, self.h_ns * 1e-9)
+        h = self.h_ns * 1e-9
+        if self.impedance is None:
+            self.arm.advance(self.x, self.tau, self.k, n, h)
+        else:
+            self.impedance_faults += advance_impedance(self.arm, self.x, self.impedance,
+                                                       self.limit, self.k, n, h, self.tau)
         self.k += n
 
 
@@ -233,4 +259,8 @@ def warm_kernels(config: TeleopConfig, side: Side = Side.MASTER) -> None:
     scratch.receive(0, config.side(side.remote).q0, (0.0, 0.0))
     scratch.advance(2)
     scratch.control(config.side(side).q0, (0.0, 0.0), 1)
-    ArmStepper(config, side).advance(1)
+    arm = ArmStepper(config, side)
+    arm.advance(1)
+    arm.command_impedance(command_from_controller(scratch.controller.vector, scratch.state,
+                                                  scratch.out, scratch.t))
+    arm.advance(1)

@@ -2,8 +2,10 @@
 
 It speaks what a real driver speaks: it publishes ``<side>/joint_states`` (sensor_msgs/JointState:
 position, velocity, the applied effort) at ``timing.publish_rate`` and takes effort commands on
-``<side>/effort_controller/commands`` (std_msgs/Float64MultiArray ``[tau1, tau2]``), each held
-until the next one or until ``command_timeout``. The arm model (``teleop_core.stepper.ArmStepper``)
+``<side>/effort_controller/commands`` (std_msgs/Float64MultiArray ``[tau1, tau2]``) and impedance
+commands on ``<side>/impedance_controller/commands`` (:mod:`teleop_core.impedance`: the law is
+evaluated at every step on the arm's state), the latest of either kind held until the next one
+or until ``command_timeout``. The arm model (``teleop_core.stepper.ArmStepper``)
 is integrated at ``timing.dt`` in real time with the side node's catch-up scheme
 (:class:`teleop_core.catch_up.CatchUp`). ``command_latency`` delays every command before it acts,
 to measure the latency the closed loop tolerates. The master arm also takes the operator force
@@ -23,6 +25,7 @@ from std_msgs.msg import Float64MultiArray
 from teleop_core.catch_up import CatchUp
 from teleop_core.config import Side
 from teleop_core.errors import SampleError
+from teleop_core.impedance import check_command
 from teleop_core.stepper import ArmStepper
 from teleop_core.topics import joint_names
 from teleop_runtime.cdr import JointStateCodec
@@ -54,8 +57,10 @@ class ArmSimNode(Node):
         self.timeouts = 0
         self.arm = ArmStepper(self.config, side)
         self._catch_up_loop = CatchUp(self.config.publish_every)
-        self._pending: deque[tuple[int, list[float]]] = deque()
+        self._pending: deque[tuple[int, bool, list[float]]] = deque()
+        """(time it acts, whether an impedance command, values) of delayed commands."""
         self._commands = RateStats()
+        self.impedance_commands = 0
         self._pubs = RateStats()
         self.rejected = 0
         qos = make_qos(p.qos)
@@ -63,6 +68,8 @@ class ArmSimNode(Node):
         ArmStepper(self.config, side).advance(1)  # load the compiled kernel before the first tick
         self._pub = self.create_publisher(JointState, p.topics.joint_states, qos)
         self.create_subscription(Float64MultiArray, p.topics.command, self._on_command, qos)
+        self.create_subscription(Float64MultiArray, p.topics.impedance_command,
+                                 self._on_impedance, qos)
         if p.topics.operator_force is not None:
             self.create_subscription(WrenchStamped, p.topics.operator_force, self._on_force, qos)
         self.create_timer(1.0 / p.loop_rate, self._on_tick)
@@ -81,7 +88,8 @@ class ArmSimNode(Node):
         """
         arm = self.arm
         while self._pending and self._pending[0][0] <= self._start.ns + arm.t_ns:
-            self._hold(self._pending.popleft()[1])
+            _, impedance, data = self._pending.popleft()
+            self._hold(data, impedance)
         if 0 <= self._expires_k <= arm.k:
             arm.command((0.0, 0.0))
             self._expires_k = -1
@@ -92,9 +100,12 @@ class ArmSimNode(Node):
             events.append(-(-(self._pending[0][0] - self._start.ns) // arm.h_ns))
         return min(events) if events else None
 
-    def _hold(self, tau: list[float]) -> None:
+    def _hold(self, data: list[float], impedance: bool = False) -> None:
         try:
-            self.arm.command(tau)
+            if impedance:
+                self.arm.command_impedance(data)
+            else:
+                self.arm.command(data)
         except SampleError as exc:
             self.rejected += 1
             log(self).error(str(exc), throttle_duration_sec=1.0)
@@ -120,11 +131,28 @@ class ArmSimNode(Node):
             log(self).error(f'effort command must have 2 elements, got {len(data)}',
                             throttle_duration_sec=1.0)
             return
+        self._accept(now, data, False)
+
+    def _accept(self, now: int, data: list[float], impedance: bool) -> None:
+        """Hold a checked command now, or after ``command_latency``."""
         self._commands.mark(now)
         if self._latency_ns == 0:
-            self._hold(data)
+            self._hold(data, impedance)
         else:
-            self._pending.append((now + self._latency_ns, data))
+            self._pending.append((now + self._latency_ns, impedance, data))
+
+    def _on_impedance(self, msg: Float64MultiArray) -> None:
+        now = self._now()
+        self._catch_up(now)
+        data = list(msg.data)
+        reason = check_command(self.config.safety, data)
+        if reason is not None:
+            self.rejected += 1
+            log(self).error(f'impedance command refused ({reason.value}): {data}',
+                            throttle_duration_sec=1.0)
+            return
+        self.impedance_commands += 1
+        self._accept(now, data, True)
 
     def _on_force(self, msg: WrenchStamped) -> None:
         self._catch_up(self._now())
@@ -138,6 +166,8 @@ class ArmSimNode(Node):
         """Command and publish rates, CPU share."""
         return {'node': f'{self.side.value}_arm', 'steps': self.arm.k,
                 'commands': self._commands.to_dict(), 'published': self._pubs.to_dict(),
+                'impedance_commands': self.impedance_commands,
+                'impedance_faults': self.arm.impedance_faults,
                 'rejected': self.rejected, 'command_timeouts': self.timeouts,
                 'cpu': self._cpu.to_dict()}
 

@@ -3,7 +3,10 @@
 The controller runs once per measurement received on ``<side>/joint_states`` and publishes the
 effort on ``<side>/effort_controller/commands`` (std_msgs/Float64MultiArray ``[tau1, tau2]``).
 Before it runs, the measurement is predicted with the arm model to when the command will act
-(parameter ``driver_prediction_lead``; docs/driver.md).
+(parameter ``driver_prediction_lead``; docs/driver.md). With ``driver_command: impedance`` the side
+sends, while it tracks, the feedback law's reference and gains on ``<side>/impedance_controller/
+commands`` instead (:mod:`teleop_core.impedance`), and the driver runs the law at its own rate;
+the hold law, its ramps and the watchdog's zero effort are still effort commands.
 
 A measurement is checked like every input (refused ones are counted and never reach the
 controller); the command goes through the node's mode supervisor, so it is finite and bounded,
@@ -18,12 +21,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from teleop_core.controller import O_TAU
+from teleop_core.impedance import COMMAND_FIELDS, COMMAND_SIZE, command_from_controller
 from teleop_runtime.cdr import decode_joint_state
 from teleop_runtime.runner import NodeThread
 from teleop_runtime.sample_gate import stamp_reason, state_reason
+from teleop_runtime.side_mode import Mode
 
 if TYPE_CHECKING:
     from teleop_runtime.side_node import SideNode
@@ -47,6 +52,13 @@ class DriverBackend:
         self._cmd = Float64MultiArray()
         self._cmd_pub = node.create_publisher(Float64MultiArray, node.params.topics.command,
                                               node.qos)
+        self._imp = Float64MultiArray()
+        self._imp.layout.dim = [MultiArrayDimension(label=','.join(COMMAND_FIELDS),
+                                                    size=COMMAND_SIZE, stride=COMMAND_SIZE)]
+        self._imp_pub = (node.create_publisher(Float64MultiArray,
+                                               node.params.topics.impedance_command, node.qos)
+                         if node.params.driver_command == 'impedance' else None)
+        self._impedance_commands = 0
         self._max_prediction = 0
         self._state_timeout_ns = round(node.config.safety.state_timeout * 1e9)
         self._future_ns = round(node.config.safety.future_tolerance * 1e9)
@@ -104,13 +116,29 @@ class DriverBackend:
         node.ticks.mark(now)
         q, qd, k_target = self._predict(np.array(q_raw), np.array(qd_raw),
                                         node.step_due(stamp), now)
-        tau = self._command(q, qd, k_target)
-        self._cmd.data = [tau[0], tau[1]]
-        self._cmd_pub.publish(self._cmd)
+        tau, t_ns = self._command(q, qd, k_target)
+        if self._imp_pub is not None and self._tracking(t_ns):
+            st = node.stepper
+            self._imp.data = command_from_controller(st.controller.vector, st.state, st.out,
+                                                     t_ns * 1e-9)
+            self._imp_pub.publish(self._imp)
+            self._impedance_commands += 1
+        else:
+            self._cmd.data = [tau[0], tau[1]]
+            self._cmd_pub.publish(self._cmd)
         node.sample_published()
 
-    def _command(self, q: np.ndarray, qd: np.ndarray, k_target: int) -> tuple[float, float]:
-        """The supervised command at step ``k_target``: the controller's only when tracking."""
+    def _tracking(self, t_ns: int) -> bool:
+        """The controller's own law applies at ``t_ns``: tracking and no ramp under way."""
+        sup = self._node.supervisor
+        return sup.mode is Mode.TRACK and not sup.ramping(t_ns)
+
+    def _command(self, q: np.ndarray, qd: np.ndarray, k_target: int
+                 ) -> tuple[tuple[float, float], int]:
+        """The supervised torque at step ``k_target`` (the controller's only when tracking).
+
+        Returns it with the time (ns) at which the controller's period ends.
+        """
         node = self._node
         st, sup = node.stepper, node.supervisor
         n = max(1, k_target - st.k)
@@ -128,7 +156,7 @@ class DriverBackend:
         if sup.mode is not mode:
             node.mode_changed(sup.mode, t_ns)
         st.out[O_TAU], st.out[O_TAU + 1] = tau
-        return tau
+        return tau, t_ns
 
     def _predict(self, q: np.ndarray, qd: np.ndarray, k_meas: int, now: int
                  ) -> tuple[np.ndarray, np.ndarray, int]:
@@ -154,10 +182,12 @@ class DriverBackend:
         return x[:2], x[2:], k_act
 
     def stats(self) -> dict[str, object]:
-        """Refused measurements, the longest prediction (steps), zero commands sent."""
+        """Refused measurements, the longest prediction (steps), zero and impedance commands."""
         return {'max_steps_per_tick': self._max_prediction,
                 'refused_measurements': self._node.refusals.by_input.get('joint_states', 0),
-                'zero_effort_commands': self._zero_commands}
+                'zero_effort_commands': self._zero_commands,
+                'driver_command': self._node.params.driver_command,
+                'impedance_commands': self._impedance_commands}
 
     def stop(self) -> None:
         """Nothing to stop: no thread of its own."""

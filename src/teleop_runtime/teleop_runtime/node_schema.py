@@ -31,6 +31,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     'ARM_MODES',
+    'DRIVER_COMMANDS',
     'RELIABILITIES',
     'START_UNSET',
     'ArmSimParams',
@@ -47,6 +48,8 @@ __all__ = [
 ]
 
 ARM_MODES = ('sim', 'driver')
+DRIVER_COMMANDS = ('effort', 'impedance')
+"""What a driver-mode side sends: a torque, or the law for the driver to run (docs/driver.md)."""
 START_UNSET = -1
 """``start_time_ns`` value of a node that idles until the start time is set at run time."""
 RELIABILITIES = ('reliable', 'best_effort')
@@ -212,6 +215,9 @@ class SideTopics:
                                   'layout label names the fields)', '{side}/controller_state')
     command: str = param('driver mode: effort command to the arm driver',
                          '{side}/effort_controller/commands')
+    impedance_command: str = param('driver mode with driver_command impedance: the law the '
+                                   'driver runs, std_msgs/Float64MultiArray (its layout label '
+                                   'names the fields)', '{side}/impedance_controller/commands')
     operator_force: str | None = param('operator force on the master end effector',
                                        'master/operator_force', sides=(Side.MASTER,))
 
@@ -238,6 +244,13 @@ class SideParams:
                                           'measurement is predicted to its age plus this lead '
                                           'before the command is computed; -1 = no prediction',
                                           0.0005, unit='s', low=-1.0, high=0.1)
+    # At 1 kHz with a DDS round trip the sampled k r chatters for k >= 100; the impedance
+    # command runs it at the driver's own step instead (docs/driver.md).
+    driver_command: str = param("driver mode: 'effort' (the controller's torque on "
+                                "topics.command) or 'impedance' (the feedback law's reference "
+                                'and gains on topics.impedance_command; the driver evaluates '
+                                'it at its own rate on its own measurement)', 'effort',
+                                choices=DRIVER_COMMANDS)
     topics: SideTopics
     qos: QosParams
     stats_file: str = _stats_file()
@@ -253,6 +266,9 @@ class ArmSimTopics:
                               '{side}/joint_states')
     command: str = param('effort command, std_msgs/Float64MultiArray [tau1, tau2]',
                          '{side}/effort_controller/commands')
+    impedance_command: str = param('impedance command (teleop_core.impedance.COMMAND_FIELDS), '
+                                   'evaluated at every timing.dt step; the latest command of '
+                                   'either kind is held', '{side}/impedance_controller/commands')
     operator_force: str | None = param('operator force on the end effector',
                                        'master/operator_force', sides=(Side.MASTER,))
 
