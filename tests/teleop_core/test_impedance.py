@@ -50,7 +50,8 @@ def test_driver_law_is_the_controllers_law(config: TeleopConfig, q: tuple[float,
     tau = np.zeros(2)
     assert impedance_torque(cmd, np.array([*q, *qd]), config.controller.torque_limit, tau)
     np.testing.assert_allclose(tau, out[O_TAU:O_TAU + 2], rtol=1e-12, atol=1e-12)
-    assert cmd[I_GAIN] >= config.controller.k and cmd[I_D] > 0.0  # the adaptive parts
+    assert cmd[I_GAIN] >= config.controller.k
+    assert cmd[I_D] > 0.0
     assert 0.0 < cmd[I_EPS] < 1.0
 
 
@@ -65,7 +66,8 @@ def test_saturation_case_is_really_saturated(config: TeleopConfig) -> None:
 def test_the_rbf_part_reaches_the_gain(config: TeleopConfig) -> None:
     st = _tracked(config, steps=4000)
     cmd = command_from_controller(st.controller.vector, st.state, st.out, st.t)
-    assert st.out[O_SIG2] > 0.0 and st.estimates[0] > 0.0
+    assert st.out[O_SIG2] > 0.0
+    assert st.estimates[0] > 0.0
     assert cmd[I_GAIN] > config.controller.k
 
 
@@ -140,7 +142,8 @@ def test_arm_runs_the_law_at_every_step(config: TeleopConfig) -> None:
         b.advance(1)
     np.testing.assert_allclose(a.x, b.x, rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(a.tau, tau)
-    assert a.k == 40 and a.impedance_faults == 0
+    assert a.k == 40
+    assert a.impedance_faults == 0
 
 
 def test_a_torque_command_replaces_the_impedance_command(config: TeleopConfig) -> None:
