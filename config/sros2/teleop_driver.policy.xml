@@ -98,6 +98,7 @@
             <topic>/diagnostics</topic>
             <topic>/master/controller_state</topic>
             <topic>/master/effort_controller/commands</topic>
+            <topic>/master/impedance_controller/commands</topic>
             <topic>/parameter_events</topic>
             <topic>/rosout</topic>
           </topics>
@@ -138,6 +139,7 @@
           </topics>
           <topics subscribe="ALLOW">
             <topic>/master/effort_controller/commands</topic>
+            <topic>/master/impedance_controller/commands</topic>
             <topic>/master/operator_force</topic>
           </topics>
           <services reply="ALLOW">
@@ -218,6 +220,7 @@
             <topic>/rosout</topic>
             <topic>/slave/controller_state</topic>
             <topic>/slave/effort_controller/commands</topic>
+            <topic>/slave/impedance_controller/commands</topic>
           </topics>
           <topics subscribe="ALLOW">
             <topic>/slave/joint_states</topic>
@@ -255,6 +258,7 @@
           </topics>
           <topics subscribe="ALLOW">
             <topic>/slave/effort_controller/commands</topic>
+            <topic>/slave/impedance_controller/commands</topic>
           </topics>
           <services reply="ALLOW">
             <service>/slave_arm/describe_parameters</service>

@@ -64,6 +64,9 @@ def test_the_side_topics_follow_the_arm_backend() -> None:
     assert '/master/joint_states' not in driver['master_inbox']['subscribe']
     assert '/master/effort_controller/commands' in driver['master']['publish']
     assert '/master/effort_controller/commands' in driver['master_arm']['subscribe']
+    assert '/master/impedance_controller/commands' in driver['master']['publish']
+    assert '/master/impedance_controller/commands' in driver['master_arm']['subscribe']
+    assert '/master/impedance_controller/commands' not in sim['master']['publish']
     assert 'master_arm' not in sim
 
 

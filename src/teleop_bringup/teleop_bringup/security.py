@@ -46,9 +46,10 @@ LAUNCHER_PROBE = 'teleop_launch_probe'
 _DIRECTIONS: dict[tuple[str, str], tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]] = {
     ('side', 'sim'): (('joint_states', 'controller_state'), (),
                       ('remote_state', 'operator_force')),
-    ('side', 'driver'): (('command', 'controller_state'), ('joint_states',),
-                         ('remote_state', 'operator_force')),
-    ('arm_sim', 'driver'): (('joint_states',), ('command', 'operator_force'), ()),
+    ('side', 'driver'): (('command', 'impedance_command', 'controller_state'),
+                         ('joint_states',), ('remote_state', 'operator_force')),
+    ('arm_sim', 'driver'): (('joint_states',), ('command', 'impedance_command',
+                                                'operator_force'), ()),
     ('channel', 'sim'): (('to_slave', 'to_master'), (), ('master_state', 'slave_state')),
     ('operator', 'sim'): (('operator_force',), (), ()),
 }

@@ -55,9 +55,10 @@ class DriverBackend:
         self._imp = Float64MultiArray()
         self._imp.layout.dim = [MultiArrayDimension(label=','.join(COMMAND_FIELDS),
                                                     size=COMMAND_SIZE, stride=COMMAND_SIZE)]
-        self._imp_pub = (node.create_publisher(Float64MultiArray,
-                                               node.params.topics.impedance_command, node.qos)
-                         if node.params.driver_command == 'impedance' else None)
+        # Created in either case, so that a driver-mode side has one graph (the SROS2 policy).
+        self._imp_pub = node.create_publisher(Float64MultiArray,
+                                              node.params.topics.impedance_command, node.qos)
+        self._impedance = node.params.driver_command == 'impedance'
         self._impedance_commands = 0
         self._max_prediction = 0
         self._state_timeout_ns = round(node.config.safety.state_timeout * 1e9)
@@ -117,7 +118,7 @@ class DriverBackend:
         q, qd, k_target = self._predict(np.array(q_raw), np.array(qd_raw),
                                         node.step_due(stamp), now)
         tau, t_ns = self._command(q, qd, k_target)
-        if self._imp_pub is not None and self._tracking(t_ns):
+        if self._impedance and self._tracking(t_ns):
             st = node.stepper
             self._imp.data = command_from_controller(st.controller.vector, st.state, st.out,
                                                      t_ns * 1e-9)
