@@ -139,7 +139,8 @@ def test_gate_counts_every_reason(config: TeleopConfig) -> None:
     ]
     for stamp, q, qd, expected in cases:
         assert gate.check_state(stamp, now, q, qd) is expected
-    assert dict(gate.refused) == dict.fromkeys(set(Reason) - {Reason.FORCE}, 1)
+    # FORCE is an operator force's reason, GAIN an impedance command's (teleop_core.impedance).
+    assert dict(gate.refused) == dict.fromkeys(set(Reason) - {Reason.FORCE, Reason.GAIN}, 1)
     assert gate.accepted == 1
 
 

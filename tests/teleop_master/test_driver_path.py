@@ -7,8 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from teleop_core.bag import BagReader, stamp_ns
+from teleop_core.config import load_config
 from tests.ros_harness import CONFIG, Proc, launcher_argv, processes
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -63,3 +65,54 @@ def test_driver_backend_with_arm_sim_synchronizes(tmp_path: Path, kernels: None)
     # the slave follows on average and stays bounded, but it is not as tight as the sim path.
     assert np.mean(e1) < 0.05, np.mean(e1)
     assert np.max(e1) < 0.3, np.max(e1)
+
+
+def _impedance_config(tmp_path: Path) -> Path:
+    """The default configuration with ``driver_command: impedance`` on both sides."""
+    doc = yaml.safe_load(CONFIG.read_text())
+    for node in ('/master', '/slave'):
+        doc[node]['ros__parameters']['driver_command'] = 'impedance'
+    path = tmp_path / 'impedance.yaml'
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def _saturated_share(bag: Path, start: int, after_s: float, limit: float) -> float:
+    """Share of joint states (both arms) stamped after ``after_s`` with a joint at the limit."""
+    flags = []
+    with BagReader(bag) as reader:
+        for _, _, msg in reader.messages(['master/joint_states', 'slave/joint_states']):
+            if stamp_ns(msg) - start >= after_s * 1e9:
+                flags.append(bool(np.any(np.abs(np.asarray(msg.effort)) >= limit)))
+    assert len(flags) > 1000
+    return float(np.mean(flags))
+
+
+def test_impedance_command_holds_the_baseline_preset_at_1_khz(tmp_path: Path,
+                                                              kernels: None) -> None:
+    """With the law run by the arm at its own step, baseline (k = 100) tracks over DDS.
+
+    Sending the torque instead, baseline saturates in most samples after the transient at this
+    rate (docs/driver.md); here the arms' torque stays off the limit and the slave follows.
+    """
+    domain, duration = 163, 8.0
+    bag = tmp_path / 'bag'
+    launcher = Proc('launcher', launcher_argv(
+        '--config', str(_impedance_config(tmp_path)), '--duration', str(duration), '--bag',
+        str(bag), '--arm', 'driver', '--gains', 'baseline', '--domain-id', str(domain),
+        '--set', 'safety.remote_timeout=0.2', '--set', 'safety.state_timeout=0.2'),
+        tmp_path / 'l.log')
+    with processes([launcher], domain):
+        code = launcher.wait(duration + 50.0)
+    assert code == 0, launcher.output()
+    report = json.loads((bag / 'teleop_run.json').read_text())
+    for side in ('master', 'slave'):
+        st, arm = report['nodes'][side], report['nodes'][f'{side}_arm']
+        assert st['driver_command'] == 'impedance'
+        assert st['impedance_commands'] > 0.5 * duration * 1000, st
+        assert arm['impedance_commands'] > 0.5 * duration * 1000, arm
+        assert arm['rejected'] == 0
+        assert arm['impedance_faults'] == 0
+    limit = load_config(CONFIG).controller.torque_limit
+    assert _saturated_share(bag, report['start_time_ns'], 1.0, limit) < 0.05
+    assert report['metrics']['mean_abs_e1'] < 0.05, report['metrics']
