@@ -135,7 +135,9 @@ class Bench:
     def one(self, gains: str, rate: float | None, latency: float | None) -> Row:
         """Run one combination (rate None: the sim-mode reference) and measure it."""
         a = self.args
-        extra = ['--force']
+        # Named, because the launcher looks for the profile beside --config, which may be a
+        # temporary copy here.
+        extra = ['--force', '--dds-profile', str(a.config.resolve().parent / 'fastdds.xml')]
         if rate is not None:
             extra += ['--set', f'timing.publish_rate={float(rate)!r}']
         config = load_config(self.config_path, gains=gains, overrides=(

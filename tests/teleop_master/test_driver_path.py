@@ -100,6 +100,7 @@ def test_impedance_command_holds_the_baseline_preset_at_1_khz(tmp_path: Path,
     launcher = Proc('launcher', launcher_argv(
         '--config', str(_impedance_config(tmp_path)), '--duration', str(duration), '--bag',
         str(bag), '--arm', 'driver', '--gains', 'baseline', '--domain-id', str(domain),
+        '--dds-profile', str(CONFIG.parent / 'fastdds.xml'),  # not beside the copied config
         '--set', 'safety.remote_timeout=0.2', '--set', 'safety.state_timeout=0.2'),
         tmp_path / 'l.log')
     with processes([launcher], domain):
