@@ -110,3 +110,34 @@ def test_impedance_side_sends_the_law_while_tracking_and_effort_in_hold(
     assert st['driver_command'] == 'impedance'
     assert st['impedance_commands'] == len(imp.data)
     assert st['safety']['mode'] == 'hold'
+
+
+def test_a_side_behind_its_driver_uses_the_newest_measurement_not_a_backlog(
+        tmp_path: Path, kernels: None) -> None:
+    """A burst far faster than a controller pass: most measurements are skipped, none is stale.
+
+    With a deep reader history the side would work through the whole burst, falling ever
+    further behind the arm (what held the sides for the rest of a run on a loaded host).
+    """
+    domain, burst = 164, 3000
+    stats = tmp_path / 'slave.json'
+    slave = Proc('slave', node_argv('teleop_slave.slave', 'slave:arm:=driver',
+                                    'start_time_ns:=0', f'stats_file:={stats}'),
+                 tmp_path / 'slave.log')
+    codec = JointStateCodec(['slave_joint1', 'slave_joint2'])
+    q = load_config(CONFIG).slave.q0
+    with probe(domain) as pr, processes([slave], domain):
+        cmd = pr.subscribe('/slave/effort_controller/commands', Float64MultiArray)
+        js = pr.publisher('/slave/joint_states', JointState)
+        pr.wait_for_publishers(['/slave/effort_controller/commands'], 30.0, [slave])
+        pr.wait_for(lambda: js.get_subscription_count() > 0, 20.0, 'the side subscribing')
+        time.sleep(0.5)
+        for _ in range(burst):
+            js.publish(codec.encode(time.time_ns(), q[0], q[1], 0.0, 0.0, 0.0, 0.0))
+        time.sleep(2.0)
+        assert slave.stop() == 0, slave.output()
+    st = json.loads(stats.read_text())
+    used = st['ticks']['count']
+    assert 1 <= used < burst // 2, st['ticks']
+    assert st['refused']['by_input'].get('joint_states', 0) == 0, st['refused']
+    assert len(cmd.data) >= used  # one command per measurement used (and the zero efforts)

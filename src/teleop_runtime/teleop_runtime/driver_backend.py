@@ -26,6 +26,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from teleop_core.controller import O_TAU
 from teleop_core.impedance import COMMAND_FIELDS, COMMAND_SIZE, command_from_controller
 from teleop_runtime.cdr import decode_joint_state
+from teleop_runtime.qos import newest_only
 from teleop_runtime.runner import NodeThread
 from teleop_runtime.sample_gate import stamp_reason, state_reason
 from teleop_runtime.side_mode import Mode
@@ -66,8 +67,11 @@ class DriverBackend:
         self._last_measured: int | None = None
         self._zero_commands = 0
         self.threads: list[NodeThread] = []
+        # Keep-last 1: a controller acts on the newest state only. With the node's depth, a side
+        # that fell behind worked through a backlog of stale measurements for the rest of the
+        # run, refusing each and holding, on this loaded 2-core host (docs/driver.md).
         node.create_subscription(JointState, node.params.topics.joint_states, self._on_measured,
-                                 node.qos, raw=True)
+                                 newest_only(node.qos), raw=True)
         # Without measurements nothing else takes the inputs; keep the held samples fresh and
         # the reader history from overflowing while the driver is silent.
         node.create_timer(_DRAIN_PERIOD_S, lambda: node.take_inputs(node.now()))

@@ -6,7 +6,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from teleop_runtime.node_schema import QosParams
 
-__all__ = ['RELIABILITY', 'make_qos']
+__all__ = ['RELIABILITY', 'make_qos', 'newest_only']
 
 RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
                'best_effort': ReliabilityPolicy.BEST_EFFORT}
@@ -20,3 +20,9 @@ def make_qos(qos: QosParams) -> QoSProfile:
     """
     return QoSProfile(  # type: ignore[no-untyped-call]
         history=HistoryPolicy.KEEP_LAST, depth=qos.depth, reliability=RELIABILITY[qos.reliability])
+
+
+def newest_only(qos: QoSProfile) -> QoSProfile:
+    """``qos`` with a history of one sample: a reader that only ever wants the newest."""
+    return QoSProfile(  # type: ignore[no-untyped-call]
+        history=HistoryPolicy.KEEP_LAST, depth=1, reliability=qos.reliability)
