@@ -60,6 +60,10 @@ class Row:
     settling: float | None
     cpu_cores: float
     load: float
+    holds: int
+    """Times a side entered its hold (link or measurements lost), both sides."""
+    stale: int
+    """Measurements a driver-mode side refused (stale, mostly), both sides."""
 
 
 def certified(config: TeleopConfig, rate_hz: float | None, latency_s: float | None) -> str:
@@ -156,7 +160,7 @@ class Bench:
                    certified(config, rate, latency), rms, None if ref is None else rms / ref,
                    saturation_share(bag, config.controller.torque_limit),
                    float(m['mean_abs_e1']), m['settling_time'],
-                   float(sum(rep['steady_cpu'].values())), load)
+                   float(sum(rep['steady_cpu'].values())), load, *_holds_and_refusals(rep))
 
     def grid(self) -> Iterator[Row]:
         """The sim reference of each preset, then its driver combinations."""
@@ -167,6 +171,13 @@ class Bench:
             for rate in a.rates:
                 for latency in a.latencies:
                     yield self.one(gains, rate, latency)
+
+
+def _holds_and_refusals(rep: dict[str, Any]) -> tuple[int, int]:
+    """(hold transitions, refused measurements) of both sides in a run report."""
+    sides = [rep['nodes'][s] for s in ('master', 'slave')]
+    holds = sum(1 for n in sides for _, mode in n['safety']['transitions'] if mode == 'hold')
+    return holds, sum(n['refused']['by_input'].get('joint_states', 0) for n in sides)
 
 
 def _parse_assignment(text: str) -> tuple[str, Any]:
@@ -182,7 +193,7 @@ def _floats(text: str) -> list[float]:
 
 HEADER = (f"{'arm':6s} {'rate Hz':>7s} {'lat ms':>6s} {'gains':8s} {'cert':>4s} "
           f"{'rms tau':>7s} {'/sim':>5s} {'sat>1s':>6s} {'mean|e1|':>8s} {'settle':>6s} "
-          f"{'cpu':>4s} {'load':>4s}")
+          f"{'cpu':>4s} {'load':>4s} {'holds':>5s} {'stale':>5s}")
 
 
 def format_row(r: Row) -> str:
@@ -193,7 +204,7 @@ def format_row(r: Row) -> str:
     settle = 'none' if r.settling is None else f'{r.settling:.2f}'
     return (f'{r.arm:6s} {rate:>7s} {lat:>6s} {r.gains:8s} {r.certified:>4s} '
             f'{r.rms_tau:7.1f} {rel:>5s} {r.sat_share:6.3f} {r.mean_e1:8.4f} {settle:>6s} '
-            f'{r.cpu_cores:4.2f} {r.load:4.1f}')
+            f'{r.cpu_cores:4.2f} {r.load:4.1f} {r.holds:5d} {r.stale:5d}')
 
 
 def main() -> None:
@@ -215,7 +226,8 @@ def main() -> None:
     args = p.parse_args()
     print(f'driver path over DDS, {args.duration:g} s runs, config {args.config}, side '
           f'parameters {args.side_param or "as in the file"}; load = 1-min load average before '
-          'the run, cpu = steady-state cores of the nodes', flush=True)
+          'the run, cpu = steady-state cores of the nodes, holds = hold entries of both sides, '
+          'stale = measurements they refused', flush=True)
     print(HEADER, flush=True)
     for row in Bench(args).grid():
         print(format_row(row), flush=True)
