@@ -40,7 +40,9 @@ def test_driver_backend_with_arm_sim_synchronizes(tmp_path: Path, kernels: None)
     for arm in ('master_arm', 'slave_arm'):
         st = report['nodes'][arm]
         assert st['rejected'] == 0
-        assert st['commands']['rate_hz'] > 900, st
+        # One command per measurement used; a side behind its driver skips to the newest
+        # measurement (keep-last 1), so on a loaded host the rate is below the 1 kHz of states.
+        assert st['commands']['rate_hz'] > 500, st
     channel = report['nodes']['channel']
     for side, line in (('master', 'backward'), ('slave', 'forward')):
         node = report['nodes'][side]

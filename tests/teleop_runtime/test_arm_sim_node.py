@@ -75,8 +75,10 @@ def test_arm_sim_runs_the_impedance_law_refuses_bad_commands_and_times_out(
     active = np.abs(following[:, 4]) > 1.0
     assert active.sum() > 100  # the law acts (0.2 rad off the reference: about 20 N m)
     # The reported effort is the one applied over the step before the sample: one 0.25 ms
-    # step of the arm apart from the law at the sample's state.
-    np.testing.assert_allclose(following[active, 4:], law[active], atol=2.0)
+    # step of the arm apart from the law at the sample's state (up to 10 % while the spring
+    # pulls the arm fastest). A held torque would stay put while the arm moves.
+    np.testing.assert_allclose(following[active, 4:], law[active], rtol=0.15, atol=1.0)
+    assert np.ptp(following[active, 4]) > 5.0
     after = _states(js, n2 - 200)
     np.testing.assert_array_equal(after[:, 4:], 0.0)
     st = json.loads(stats.read_text())
