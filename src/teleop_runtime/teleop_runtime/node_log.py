@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import sys
+import time
 
 from rclpy.impl import rcutils_logger
 from rclpy.impl.rcutils_logger import RcutilsLogger
@@ -10,9 +12,13 @@ from rclpy.node import Node
 
 __all__ = ['Log', 'log']
 
-# rclpy keys a throttled message by its first calling frame outside rclpy; registered here, this
-# file is skipped too, so each call site keeps its own throttle instead of all sharing Log.error's.
+# rclpy names a message's caller by its first calling frame outside rclpy; registered here, this
+# file is skipped too, so the caller is the node's call site, not Log.error.
 rcutils_logger._internal_callers.append(os.path.realpath(__file__))
+
+
+_LAST_EMITTED: dict[tuple[str, str, int], int] = {}
+"""Monotonic time (ns) of the last throttled message of each (logger, file, line)."""
 
 
 class Log:
@@ -30,12 +36,23 @@ class Log:
         self._logger.warning(msg)  # type: ignore[no-untyped-call]
 
     def error(self, msg: str, *, throttle_duration_sec: float | None = None) -> None:
-        """Log at ERROR, at most once per ``throttle_duration_sec`` when given."""
+        """Log at ERROR, at most once per ``throttle_duration_sec`` per call site when given.
+
+        The throttle is decided here, before rclpy: rclpy finds the calling frame's source
+        line for every throttled call, about 3 ms here, so that a node refusing every sample
+        of a 1 kHz stream spent all its time logging, fell further behind and refused the next.
+        """
         if throttle_duration_sec is None:
             self._logger.error(msg)  # type: ignore[no-untyped-call]
-        else:
-            self._logger.error(  # type: ignore[no-untyped-call]
-                msg, throttle_duration_sec=throttle_duration_sec)
+            return
+        caller = sys._getframe(1)
+        key = (self._logger.name, caller.f_code.co_filename, caller.f_lineno)
+        now = time.monotonic_ns()
+        last = _LAST_EMITTED.get(key)
+        if last is not None and now - last < throttle_duration_sec * 1e9:
+            return
+        _LAST_EMITTED[key] = now
+        self._logger.error(msg)  # type: ignore[no-untyped-call]
 
 
 def log(node: Node) -> Log:
