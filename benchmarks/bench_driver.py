@@ -10,6 +10,7 @@ both joints) and mean |e1|. A measurement, not a test (docs/driver.md).
 
     python benchmarks/bench_driver.py [--rates 1000,500] [--latencies 0,0.001]
         [--gains low,baseline,high] [--duration 10] [--side-param NAME=VALUE ...]
+    python benchmarks/bench_driver.py --offline [VARIANT ...] [--gains ...]   # no DDS
 
 The driver rate is ``timing.publish_rate``: ``arm_sim`` publishes its joint states at that rate
 and the side commands once per state. ``--side-param`` sets a parameter of the ``/master`` and
@@ -34,7 +35,7 @@ import numpy as np
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_ros import CONFIG, run
+from bench_ros import CONFIG, DriverOptions, run, sampled_loop
 
 from teleop_core.config import TeleopConfig, load_config
 from teleop_core.report import scan_bag
@@ -207,6 +208,38 @@ def format_row(r: Row) -> str:
             f'{r.cpu_cores:4.2f} {r.load:4.1f} {r.holds:5d} {r.stale:5d}')
 
 
+M_MIN = 0.065
+"""kg m^2: the smallest eigenvalue of the folded inertia that the sampling limit
+h < 2 M_MIN / k of docs/driver.md stands for (1.3 ms at k = 100)."""
+
+OFFLINE_VARIANTS = {
+    'effort': DriverOptions(),
+    'effort+predict': DriverOptions(predict=True),
+    'effort+predict-mid': DriverOptions(predict=True, mid_hold=True),
+    'effort+predict+k-cap': DriverOptions(predict=True),  # k_cap set per rate and latency
+    'impedance': DriverOptions(command='impedance'),
+    'impedance+extrapolate': DriverOptions(command='impedance', extrapolate=True),
+}
+"""What the offline table compares (DriverOptions); 'k-cap' clips k at M_MIN / (h + L)."""
+
+
+def offline_table(variants: list[str], gains_list: list[str], duration: float) -> None:
+    """The driver options offline (no DDS): command period x latency, 4 kHz as the reference."""
+    print(f'offline driver loop (no DDS), {duration:g} s; sat = share of samples after 1 s with '
+          'a torque at the limit')
+    print(f"{'variant':22s} {'gains':8s} {'Hz':>5s} {'lat ms':>6s} {'rms tau':>7s} {'sat':>5s} "
+          f"{'mean|e1|':>8s}")
+    for gains in gains_list:
+        for name in variants:
+            for every, lat in ((1, 0), (4, 0), (4, 4), (4, 8)):
+                opts = OFFLINE_VARIANTS[name]
+                if name.endswith('k-cap'):
+                    opts = DriverOptions(predict=True, k_cap=M_MIN / ((every + lat) * 0.25e-3))
+                m, sat = sampled_loop(gains, every, lat, duration, opts)
+                print(f'{name:22s} {gains:8s} {4000 / every:5.0f} {lat * 0.25:6.2f} '
+                      f'{m.rms_tau_m1:7.1f} {sat:5.3f} {m.mean_abs_e1:8.4f}', flush=True)
+
+
 def main() -> None:
     """Command line."""
     p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
@@ -223,7 +256,12 @@ def main() -> None:
     p.add_argument('--domain-first', type=int, default=150)
     p.add_argument('--domain-last', type=int, default=169)
     p.add_argument('--json', type=Path, help='also write the rows here (JSON lines)')
+    p.add_argument('--offline', nargs='*', metavar='VARIANT', choices=list(OFFLINE_VARIANTS),
+                   help='instead: the offline table of these driver options (default all)')
     args = p.parse_args()
+    if args.offline is not None:
+        offline_table(args.offline or list(OFFLINE_VARIANTS), args.gains, 8.0)
+        return
     print(f'driver path over DDS, {args.duration:g} s runs, config {args.config}, side '
           f'parameters {args.side_param or "as in the file"}; load = 1-min load average before '
           'the run, cpu = steady-state cores of the nodes, holds = hold entries of both sides, '

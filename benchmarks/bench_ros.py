@@ -23,6 +23,7 @@ import sys
 import tempfile
 import time
 from collections import deque
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +33,8 @@ from teleop_bringup.plan import PlanOptions, node_plan
 from teleop_bringup.processes import NodeProcess
 from teleop_bringup.workspace import package_dirs
 from teleop_core.config import Side, load_config
+from teleop_core.controller import C_K, O_TAU
+from teleop_core.impedance import I_QDREF, I_QREF, command_from_controller
 from teleop_core.metrics import GainMetrics, gain_metrics
 from teleop_core.stepper import ArmStepper, SideStepper
 
@@ -182,22 +185,43 @@ def driver_sweep(duration: float, domain: int, extra: list[str],
                   f"  {'stable' if stable else 'NOT stable'}", flush=True)
 
 
-def sampled_loop(gains: str, command_every: int, latency_steps: int,
-                 duration: float = 8.0) -> GainMetrics:
-    """Offline (no DDS) model of the driver path: sampled controller, held and delayed torque.
+@dataclass(frozen=True)
+class DriverOptions:
+    """What the offline driver loop's side sends and how (docs/driver.md, what was tried)."""
+
+    command: str = 'effort'
+    """'effort': the torque; 'impedance': the law, run by the arm at every step."""
+    predict: bool = False
+    """Effort: run the controller on the state predicted over the latency (the node's)."""
+    mid_hold: bool = False
+    """With ``predict``: predict half a command period further (to the middle of the hold)."""
+    k_cap: float | None = None
+    """Clip the controller's k at this (the sampled-loop bound), N m s/rad."""
+    extrapolate: bool = False
+    """Impedance: the arm extrapolates the reference with its velocity since the command."""
+
+
+def sampled_loop(gains: str, command_every: int, latency_steps: int, duration: float = 8.0,
+                 options: DriverOptions = DriverOptions()) -> tuple[GainMetrics, float]:
+    """Offline (no DDS) model of the driver path: sampled controller, held and delayed command.
 
     Both arms step at timing.dt; each controller runs every ``command_every`` steps on the
-    measured state and its torque acts ``latency_steps`` later and is held; remote samples
+    measured state and its command acts ``latency_steps`` later and is held; remote samples
     cross the configured constant delay at the publish rate. Isolates the sampling limit.
+    Returns the gain metrics and the share of published samples after 1 s with a torque at
+    the limit (either arm, either joint).
     """
     c = load_config(CONFIG, gains=gains, duration=duration)
     pe, h_ns = c.publish_every, round(c.dt * 1e9)
     delay = {s: round(c.delay_to(s) / c.dt) for s in Side}
     arms = {s: ArmStepper(c, s) for s in Side}
     ctl = {s: SideStepper(c, s, builtin_operator=False) for s in Side}
-    pending: dict[Side, deque[tuple[int, np.ndarray]]] = {s: deque() for s in Side}
+    if options.k_cap is not None:
+        for st in ctl.values():
+            st.controller.vector[C_K] = min(st.controller.vector[C_K], options.k_cap)
+    pending: dict[Side, deque[tuple[int, tuple[str, Any]]]] = {s: deque() for s in Side}
     lines: dict[Side, deque[tuple[int, np.ndarray]]] = {s: deque() for s in Side}
-    rows = []
+    rows, limit = [], c.controller.torque_limit
     for k in range(c.n_steps):
         t = k * c.dt
         arms[Side.MASTER].set_external_force(c.operator.force_at(t), 0.0)
@@ -210,18 +234,46 @@ def sampled_loop(gains: str, command_every: int, latency_steps: int,
                 kk, x = line.popleft()
                 ctl[s].receive(kk * h_ns, x[:2], x[2:])
             if k % command_every == 0:
-                ctl[s].k = k
-                pending[s].append((k + latency_steps,
-                                   ctl[s].control(arms[s].x[:2], arms[s].x[2:], command_every)))
+                pending[s].append((k + latency_steps, _sampled_command(
+                    ctl[s], arms[s].x.copy(), k, command_every, latency_steps, options)))
             while pending[s] and pending[s][0][0] <= k:
-                arms[s].command(pending[s].popleft()[1])
+                _apply(arms[s], *pending[s].popleft()[1], k, options, c.dt)
         if k % pe == 0:
             m, sl = arms[Side.MASTER], arms[Side.SLAVE]
-            rows.append((t, m.x[0], m.x[1], sl.x[0], sl.x[1], m.tau[0], m.tau[1]))
+            rows.append((t, m.x[0], m.x[1], sl.x[0], sl.x[1], m.tau[0], m.tau[1], sl.tau[0],
+                         sl.tau[1]))
         for s in Side:
             arms[s].advance(1)
     a = np.array(rows)
-    return gain_metrics(a[:, 0], a[:, 1:3], a[:, 3:5], a[:, 5:7])
+    late = a[a[:, 0] >= 1.0]
+    sat = float(np.mean(np.any(np.abs(late[:, 5:9]) >= limit * (1.0 - 1e-9), axis=1)))
+    return gain_metrics(a[:, 0], a[:, 1:3], a[:, 3:5], a[:, 5:7]), sat
+
+
+def _sampled_command(st: SideStepper, x: np.ndarray, k: int, every: int, latency: int,
+                     options: DriverOptions) -> tuple[str, Any]:
+    """One controller period on the measured state ``x`` at step ``k``: the command to send."""
+    ahead = latency + (every // 2 if options.mid_hold else 0) if options.predict else 0
+    if ahead:
+        st.arm.advance(x, st.out[O_TAU:O_TAU + 2].copy(), k, ahead, st.h_ns * 1e-9)
+    st.k = k + ahead
+    tau = st.control(x[:2], x[2:], every)
+    if options.command == 'effort':
+        return 'effort', tau
+    return 'impedance', (command_from_controller(st.controller.vector, st.state, st.out,
+                                                 st.t), k)
+
+
+def _apply(arm: ArmStepper, kind: str, value: Any, k: int, options: DriverOptions,
+           dt: float) -> None:
+    if kind == 'effort':
+        arm.command(value)
+        return
+    cmd, k_sent = value
+    arm.command_impedance(cmd)
+    if options.extrapolate:
+        assert arm.impedance is not None
+        arm.impedance[I_QREF:I_QREF + 2] += arm.impedance[I_QDREF:I_QDREF + 2] * (k - k_sent) * dt
 
 
 def sampling_table() -> None:
@@ -232,7 +284,7 @@ def sampling_table() -> None:
     for gains in ('low', 'baseline', 'high'):
         for every in (1, 2, 4):
             for lat in (0, 2, 4, 8):
-                m = sampled_loop(gains, every, lat)
+                m, _ = sampled_loop(gains, every, lat)
                 print(f'{gains:9s} {4000 / every:10.0f} {lat * 0.25:10.2f} '
                       f'{m.mean_abs_e1:9.4f} {m.rms_tau_m1:8.2f} {m.settling_time!s:>8s}',
                       flush=True)
