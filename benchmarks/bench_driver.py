@@ -9,12 +9,13 @@ preset's sim-mode run), the share of torque samples at the limit after the trans
 both joints) and mean |e1|. A measurement, not a test (docs/driver.md).
 
     python benchmarks/bench_driver.py [--rates 1000,500] [--latencies 0,0.001]
-        [--gains low,baseline,high] [--duration 10] [--side-param NAME=VALUE ...]
+        [--gains low,baseline,high] [--duration 10] [--variant NAME=P=V,... ...]
     python benchmarks/bench_driver.py --offline [VARIANT ...] [--gains ...]   # no DDS
 
 The driver rate is ``timing.publish_rate``: ``arm_sim`` publishes its joint states at that rate
-and the side commands once per state. ``--side-param`` sets a parameter of the ``/master`` and
-``/slave`` sections (``driver_prediction_lead=-1`` turns the state prediction off).
+and the side commands once per state. A ``--variant`` sets parameters of the ``/master`` and
+``/slave`` sections (``driver_prediction_lead=-1.0`` turns the state prediction off,
+``driver_command=impedance`` sends the law instead of the torque); the first column names it.
 """
 
 from __future__ import annotations
@@ -120,13 +121,22 @@ def side_config(base: Path, side_params: dict[str, Any], tmp: Path) -> Path:
 
 
 class Bench:
-    """Runs the grid; one ROS domain per run, cycling over the checkout's range."""
+    """Runs the grid; one ROS domain per run, cycling over the checkout's range.
+
+    The DDS lock is held over one preset's runs (a few minutes), not the whole grid, so that
+    other checkouts' runs get their turn in between.
+    """
 
     def __init__(self, args: argparse.Namespace):
         self.args = args
         self.tmp = Path(tempfile.mkdtemp(prefix='bench-driver-'))
-        side_params = dict(_parse_assignment(s) for s in args.side_param or [])
-        self.config_path = side_config(args.config, side_params, self.tmp)
+        self.variants: dict[str, Path] = {}
+        for spec in args.variant or ['effort=']:
+            name, _, params = spec.partition('=')
+            folder = self.tmp / name
+            folder.mkdir()
+            pairs = dict(_parse_assignment(p) for p in params.split(',') if p)
+            self.variants[name] = side_config(args.config, pairs, folder)
         self.domains = iter(range(args.domain_first, args.domain_last + 1))
         self.sim_rms: dict[str, float] = {}
 
@@ -137,41 +147,43 @@ class Bench:
             self.domains = iter(range(self.args.domain_first, self.args.domain_last + 1))
             return next(self.domains)
 
-    def one(self, gains: str, rate: float | None, latency: float | None) -> Row:
+    def one(self, gains: str, variant: str, rate: float | None, latency: float | None) -> Row:
         """Run one combination (rate None: the sim-mode reference) and measure it."""
         a = self.args
+        path = self.variants[variant]
         # Named, because the launcher looks for the profile beside --config, which may be a
         # temporary copy here.
         extra = ['--force', '--dds-profile', str(a.config.resolve().parent / 'fastdds.xml')]
         if rate is not None:
             extra += ['--set', f'timing.publish_rate={float(rate)!r}']
-        config = load_config(self.config_path, gains=gains, overrides=(
+        config = load_config(path, gains=gains, overrides=(
             None if rate is None else {'timing.publish_rate': float(rate)}))
         load = os.getloadavg()[0]
-        with dds_lock():
-            rep = run(a.duration, gains, 'sim' if rate is None else 'driver', latency or 0.0,
-                      domain=self._domain(), extra=extra, config=self.config_path)
+        rep = run(a.duration, gains, 'sim' if rate is None else 'driver', latency or 0.0,
+                  domain=self._domain(), extra=extra, config=path)
         m = rep['metrics']
         rms = float(m['rms_tau_m1'])
         if rate is None:
             self.sim_rms[gains] = rms
         ref = self.sim_rms.get(gains)
         bag = Path(rep['bag'])
-        return Row('sim' if rate is None else 'driver', rate, latency, gains,
+        return Row('sim' if rate is None else variant, rate, latency, gains,
                    certified(config, rate, latency), rms, None if ref is None else rms / ref,
                    saturation_share(bag, config.controller.torque_limit),
                    float(m['mean_abs_e1']), m['settling_time'],
                    float(sum(rep['steady_cpu'].values())), load, *_holds_and_refusals(rep))
 
     def grid(self) -> Iterator[Row]:
-        """The sim reference of each preset, then its driver combinations."""
+        """Per preset: the sim reference, then every variant's driver combinations."""
         a = self.args
         for gains in a.gains:
-            if not a.no_sim:
-                yield self.one(gains, None, None)
-            for rate in a.rates:
-                for latency in a.latencies:
-                    yield self.one(gains, rate, latency)
+            with dds_lock():
+                if not a.no_sim:
+                    yield self.one(gains, next(iter(self.variants)), None, None)
+                for variant in self.variants:
+                    for rate in a.rates:
+                        for latency in a.latencies:
+                            yield self.one(gains, variant, rate, latency)
 
 
 def _holds_and_refusals(rep: dict[str, Any]) -> tuple[int, int]:
@@ -192,7 +204,7 @@ def _floats(text: str) -> list[float]:
     return [float(x) for x in text.split(',') if x]
 
 
-HEADER = (f"{'arm':6s} {'rate Hz':>7s} {'lat ms':>6s} {'gains':8s} {'cert':>4s} "
+HEADER = (f"{'arm':9s} {'rate Hz':>7s} {'lat ms':>6s} {'gains':8s} {'cert':>4s} "
           f"{'rms tau':>7s} {'/sim':>5s} {'sat>1s':>6s} {'mean|e1|':>8s} {'settle':>6s} "
           f"{'cpu':>4s} {'load':>4s} {'holds':>5s} {'stale':>5s}")
 
@@ -203,7 +215,7 @@ def format_row(r: Row) -> str:
     lat = '-' if r.latency_s is None else f'{r.latency_s * 1e3:.1f}'
     rel = '-' if r.rms_rel_sim is None else f'{r.rms_rel_sim:.2f}'
     settle = 'none' if r.settling is None else f'{r.settling:.2f}'
-    return (f'{r.arm:6s} {rate:>7s} {lat:>6s} {r.gains:8s} {r.certified:>4s} '
+    return (f'{r.arm:9s} {rate:>7s} {lat:>6s} {r.gains:8s} {r.certified:>4s} '
             f'{r.rms_tau:7.1f} {rel:>5s} {r.sat_share:6.3f} {r.mean_e1:8.4f} {settle:>6s} '
             f'{r.cpu_cores:4.2f} {r.load:4.1f} {r.holds:5d} {r.stale:5d}')
 
@@ -250,8 +262,9 @@ def main() -> None:
                    help="added command latency of the arm_sim nodes, s")
     p.add_argument('--gains', type=lambda s: s.split(','), default=['low', 'baseline', 'high'])
     p.add_argument('--duration', type=float, default=10.0)
-    p.add_argument('--side-param', action='append', metavar='NAME=VALUE',
-                   help='parameter of the /master and /slave sections (repeatable)')
+    p.add_argument('--variant', action='append', metavar='NAME=[P=V,...]',
+                   help="a named set of /master and /slave parameters, e.g. "
+                   "'impedance=driver_command=impedance' (repeatable; default 'effort=')")
     p.add_argument('--no-sim', action='store_true', help='skip the sim-mode reference runs')
     p.add_argument('--domain-first', type=int, default=150)
     p.add_argument('--domain-last', type=int, default=169)
@@ -262,8 +275,8 @@ def main() -> None:
     if args.offline is not None:
         offline_table(args.offline or list(OFFLINE_VARIANTS), args.gains, 8.0)
         return
-    print(f'driver path over DDS, {args.duration:g} s runs, config {args.config}, side '
-          f'parameters {args.side_param or "as in the file"}; load = 1-min load average before '
+    print(f'driver path over DDS, {args.duration:g} s runs, config {args.config}, variants '
+          f'{args.variant or ["effort="]}; load = 1-min load average before '
           'the run, cpu = steady-state cores of the nodes, holds = hold entries of both sides, '
           'stale = measurements they refused', flush=True)
     print(HEADER, flush=True)
