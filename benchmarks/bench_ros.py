@@ -6,8 +6,9 @@ out), the channel's delivered-delay error and the delay measured by each receive
 max), loss and order, and the distributed versus offline mean |e1|.
 
     python benchmarks/bench_ros.py [--duration 20] [--gains baseline] [--arm sim|driver]
-    python benchmarks/bench_ros.py --driver-sweep [--gains low,baseline] [-- --force]
     python benchmarks/bench_ros.py --sampling-table      # the same loop offline (no DDS)
+
+The driver path per rate, latency and preset over DDS: ``benchmarks/bench_driver.py``.
 
 Goals: 1 kHz publish with zero loss, delay error p99 <= 0.5 ms, the whole system under
 1.2 cores, the local loop at 4 kHz or more per side. The runs are ``--diagnostics`` runs (the
@@ -170,21 +171,6 @@ def _print(report: dict[str, Any]) -> None:
     print(f"rms tau_m1 {m['rms_tau_m1']:.2f} N m, settling {m['settling_time']}")
 
 
-def driver_sweep(duration: float, domain: int, extra: list[str],
-                 gain_list: tuple[str, ...] = ('low', 'baseline', 'high')) -> None:
-    """Driver path (side node + arm_sim over topics) per gain preset and command latency."""
-    print(f"{'gains':9s} {'latency ms':>10s} {'mean|e1|':>9s} {'rms tau':>8s} "
-          f"{'peak':>6s} {'settle':>7s}  verdict")
-    for gains in gain_list:
-        for latency in (0.0, 0.001):
-            rep = run(duration, gains, 'driver', latency, domain=domain, extra=extra)
-            m = rep['metrics']
-            stable = m['settling_time'] is not None
-            print(f'{gains:9s} {latency * 1e3:10.1f} {m["mean_abs_e1"]:9.4f} '
-                  f'{m["rms_tau_m1"]:8.2f} {m["peak_tau_m1"]:6.1f} {m["settling_time"]!s:>7s}'
-                  f"  {'stable' if stable else 'NOT stable'}", flush=True)
-
-
 @dataclass(frozen=True)
 class DriverOptions:
     """What the offline driver loop's side sends and how (docs/driver.md, what was tried)."""
@@ -299,7 +285,6 @@ def main() -> None:
     p.add_argument('--gains')
     p.add_argument('--arm', choices=('sim', 'driver'), default='sim')
     p.add_argument('--domain-id', type=int, default=97)
-    p.add_argument('--driver-sweep', action='store_true')
     p.add_argument('--sampling-table', action='store_true',
                    help='offline sampling-limit table of the driver path (no DDS)')
     p.add_argument('--json', help='also write the report here')
@@ -308,10 +293,6 @@ def main() -> None:
     extra = list(args.launcher_args)
     if args.sampling_table:
         sampling_table()
-        return
-    if args.driver_sweep:
-        gain_list = tuple(args.gains.split(',')) if args.gains else ('low', 'baseline', 'high')
-        driver_sweep(min(args.duration, 8.0), args.domain_id, extra, gain_list)
         return
     report = run(args.duration, args.gains, args.arm, 0.0, domain=args.domain_id, extra=extra,
                  config=args.config)
