@@ -6,8 +6,9 @@ out), the channel's delivered-delay error and the delay measured by each receive
 max), loss and order, and the distributed versus offline mean |e1|.
 
     python benchmarks/bench_ros.py [--duration 20] [--gains baseline] [--arm sim|driver]
-    python benchmarks/bench_ros.py --driver-sweep [--gains low,baseline] [-- --force]
     python benchmarks/bench_ros.py --sampling-table      # the same loop offline (no DDS)
+
+The driver path per rate, latency and preset over DDS: ``benchmarks/bench_driver.py``.
 
 Goals: 1 kHz publish with zero loss, delay error p99 <= 0.5 ms, the whole system under
 1.2 cores, the local loop at 4 kHz or more per side. The runs are ``--diagnostics`` runs (the
@@ -23,6 +24,7 @@ import sys
 import tempfile
 import time
 from collections import deque
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +34,8 @@ from teleop_bringup.plan import PlanOptions, node_plan
 from teleop_bringup.processes import NodeProcess
 from teleop_bringup.workspace import package_dirs
 from teleop_core.config import Side, load_config
+from teleop_core.controller import C_K, O_TAU
+from teleop_core.impedance import I_QDREF, I_QREF, command_from_controller
 from teleop_core.metrics import GainMetrics, gain_metrics
 from teleop_core.stepper import ArmStepper, SideStepper
 
@@ -115,6 +119,7 @@ def run(duration: float, gains: str | None, arm: str, latency: float, *, domain:
     report: dict[str, Any] = json.loads((bag / 'teleop_run.json').read_text())
     report['steady_cpu'] = {_name(kids[p]): (c1[p] - c0[p]) / (w1 - w0) for p in kids}
     report['launcher_output'] = text
+    report['bag'] = str(bag)
     return report
 
 
@@ -166,37 +171,43 @@ def _print(report: dict[str, Any]) -> None:
     print(f"rms tau_m1 {m['rms_tau_m1']:.2f} N m, settling {m['settling_time']}")
 
 
-def driver_sweep(duration: float, domain: int, extra: list[str],
-                 gain_list: tuple[str, ...] = ('low', 'baseline', 'high')) -> None:
-    """Driver path (side node + arm_sim over topics) per gain preset and command latency."""
-    print(f"{'gains':9s} {'latency ms':>10s} {'mean|e1|':>9s} {'rms tau':>8s} "
-          f"{'peak':>6s} {'settle':>7s}  verdict")
-    for gains in gain_list:
-        for latency in (0.0, 0.001):
-            rep = run(duration, gains, 'driver', latency, domain=domain, extra=extra)
-            m = rep['metrics']
-            stable = m['settling_time'] is not None
-            print(f'{gains:9s} {latency * 1e3:10.1f} {m["mean_abs_e1"]:9.4f} '
-                  f'{m["rms_tau_m1"]:8.2f} {m["peak_tau_m1"]:6.1f} {m["settling_time"]!s:>7s}'
-                  f"  {'stable' if stable else 'NOT stable'}", flush=True)
+@dataclass(frozen=True)
+class DriverOptions:
+    """What the offline driver loop's side sends and how (docs/driver.md, what was tried)."""
+
+    command: str = 'effort'
+    """'effort': the torque; 'impedance': the law, run by the arm at every step."""
+    predict: bool = False
+    """Effort: run the controller on the state predicted over the latency (the node's)."""
+    mid_hold: bool = False
+    """With ``predict``: predict half a command period further (to the middle of the hold)."""
+    k_cap: float | None = None
+    """Clip the controller's k at this (the sampled-loop bound), N m s/rad."""
+    extrapolate: bool = False
+    """Impedance: the arm extrapolates the reference with its velocity since the command."""
 
 
-def sampled_loop(gains: str, command_every: int, latency_steps: int,
-                 duration: float = 8.0) -> GainMetrics:
-    """Offline (no DDS) model of the driver path: sampled controller, held and delayed torque.
+def sampled_loop(gains: str, command_every: int, latency_steps: int, duration: float = 8.0,
+                 options: DriverOptions = DriverOptions()) -> tuple[GainMetrics, float]:
+    """Offline (no DDS) model of the driver path: sampled controller, held and delayed command.
 
     Both arms step at timing.dt; each controller runs every ``command_every`` steps on the
-    measured state and its torque acts ``latency_steps`` later and is held; remote samples
+    measured state and its command acts ``latency_steps`` later and is held; remote samples
     cross the configured constant delay at the publish rate. Isolates the sampling limit.
+    Returns the gain metrics and the share of published samples after 1 s with a torque at
+    the limit (either arm, either joint).
     """
     c = load_config(CONFIG, gains=gains, duration=duration)
     pe, h_ns = c.publish_every, round(c.dt * 1e9)
     delay = {s: round(c.delay_to(s) / c.dt) for s in Side}
     arms = {s: ArmStepper(c, s) for s in Side}
     ctl = {s: SideStepper(c, s, builtin_operator=False) for s in Side}
-    pending: dict[Side, deque[tuple[int, np.ndarray]]] = {s: deque() for s in Side}
+    if options.k_cap is not None:
+        for st in ctl.values():
+            st.controller.vector[C_K] = min(st.controller.vector[C_K], options.k_cap)
+    pending: dict[Side, deque[tuple[int, tuple[str, Any]]]] = {s: deque() for s in Side}
     lines: dict[Side, deque[tuple[int, np.ndarray]]] = {s: deque() for s in Side}
-    rows = []
+    rows, limit = [], c.controller.torque_limit
     for k in range(c.n_steps):
         t = k * c.dt
         arms[Side.MASTER].set_external_force(c.operator.force_at(t), 0.0)
@@ -209,18 +220,46 @@ def sampled_loop(gains: str, command_every: int, latency_steps: int,
                 kk, x = line.popleft()
                 ctl[s].receive(kk * h_ns, x[:2], x[2:])
             if k % command_every == 0:
-                ctl[s].k = k
-                pending[s].append((k + latency_steps,
-                                   ctl[s].control(arms[s].x[:2], arms[s].x[2:], command_every)))
+                pending[s].append((k + latency_steps, _sampled_command(
+                    ctl[s], arms[s].x.copy(), k, command_every, latency_steps, options)))
             while pending[s] and pending[s][0][0] <= k:
-                arms[s].command(pending[s].popleft()[1])
+                _apply(arms[s], *pending[s].popleft()[1], k, options, c.dt)
         if k % pe == 0:
             m, sl = arms[Side.MASTER], arms[Side.SLAVE]
-            rows.append((t, m.x[0], m.x[1], sl.x[0], sl.x[1], m.tau[0], m.tau[1]))
+            rows.append((t, m.x[0], m.x[1], sl.x[0], sl.x[1], m.tau[0], m.tau[1], sl.tau[0],
+                         sl.tau[1]))
         for s in Side:
             arms[s].advance(1)
     a = np.array(rows)
-    return gain_metrics(a[:, 0], a[:, 1:3], a[:, 3:5], a[:, 5:7])
+    late = a[a[:, 0] >= 1.0]
+    sat = float(np.mean(np.any(np.abs(late[:, 5:9]) >= limit * (1.0 - 1e-9), axis=1)))
+    return gain_metrics(a[:, 0], a[:, 1:3], a[:, 3:5], a[:, 5:7]), sat
+
+
+def _sampled_command(st: SideStepper, x: np.ndarray, k: int, every: int, latency: int,
+                     options: DriverOptions) -> tuple[str, Any]:
+    """One controller period on the measured state ``x`` at step ``k``: the command to send."""
+    ahead = latency + (every // 2 if options.mid_hold else 0) if options.predict else 0
+    if ahead:
+        st.arm.advance(x, st.out[O_TAU:O_TAU + 2].copy(), k, ahead, st.h_ns * 1e-9)
+    st.k = k + ahead
+    tau = st.control(x[:2], x[2:], every)
+    if options.command == 'effort':
+        return 'effort', tau
+    return 'impedance', (command_from_controller(st.controller.vector, st.state, st.out,
+                                                 st.t), k)
+
+
+def _apply(arm: ArmStepper, kind: str, value: Any, k: int, options: DriverOptions,
+           dt: float) -> None:
+    if kind == 'effort':
+        arm.command(value)
+        return
+    cmd, k_sent = value
+    arm.command_impedance(cmd)
+    if options.extrapolate:
+        assert arm.impedance is not None
+        arm.impedance[I_QREF:I_QREF + 2] += arm.impedance[I_QDREF:I_QDREF + 2] * (k - k_sent) * dt
 
 
 def sampling_table() -> None:
@@ -231,7 +270,7 @@ def sampling_table() -> None:
     for gains in ('low', 'baseline', 'high'):
         for every in (1, 2, 4):
             for lat in (0, 2, 4, 8):
-                m = sampled_loop(gains, every, lat)
+                m, _ = sampled_loop(gains, every, lat)
                 print(f'{gains:9s} {4000 / every:10.0f} {lat * 0.25:10.2f} '
                       f'{m.mean_abs_e1:9.4f} {m.rms_tau_m1:8.2f} {m.settling_time!s:>8s}',
                       flush=True)
@@ -246,7 +285,6 @@ def main() -> None:
     p.add_argument('--gains')
     p.add_argument('--arm', choices=('sim', 'driver'), default='sim')
     p.add_argument('--domain-id', type=int, default=97)
-    p.add_argument('--driver-sweep', action='store_true')
     p.add_argument('--sampling-table', action='store_true',
                    help='offline sampling-limit table of the driver path (no DDS)')
     p.add_argument('--json', help='also write the report here')
@@ -255,10 +293,6 @@ def main() -> None:
     extra = list(args.launcher_args)
     if args.sampling_table:
         sampling_table()
-        return
-    if args.driver_sweep:
-        gain_list = tuple(args.gains.split(',')) if args.gains else ('low', 'baseline', 'high')
-        driver_sweep(min(args.duration, 8.0), args.domain_id, extra, gain_list)
         return
     report = run(args.duration, args.gains, args.arm, 0.0, domain=args.domain_id, extra=extra,
                  config=args.config)

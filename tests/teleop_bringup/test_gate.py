@@ -74,3 +74,22 @@ def test_bad_driver_latency_exits_2(no_process: None, capsys: pytest.CaptureFixt
     code = main(['--config', str(CONFIG), '--arm', 'driver', '--set', 'driver.latency=-0.001'])
     assert code == EXIT_CONFIG
     assert 'driver.latency' in capsys.readouterr().err
+
+
+def test_impedance_command_keeps_the_continuous_certificate(tmp_path: Path) -> None:
+    """With driver_command impedance the law runs at the driver's step: the sim certificate
+    decides (baseline certified at 1 kHz), and the verdict says which model was used."""
+    import yaml
+
+    from teleop_bringup.gate import driver_command
+
+    doc = yaml.safe_load(CONFIG.read_text(encoding='utf-8'))
+    assert driver_command(CONFIG) == 'effort'
+    for node in ('/master', '/slave'):
+        doc[node]['ros__parameters']['driver_command'] = 'impedance'
+    path = tmp_path / 'impedance.yaml'
+    path.write_text(yaml.safe_dump(doc), encoding='utf-8')
+    assert driver_command(path) == 'impedance'
+    gate = certify_config(load_config(path), arm='driver', driver_command='impedance')
+    assert gate.certified
+    assert 'impedance command' in gate.message

@@ -11,7 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from teleop_core.config import TeleopConfig
+from teleop_core.config import TeleopConfig, load_sections
+from teleop_core.schema import SIDES
 from teleop_core.topics import (
     CUSTOM_CERTIFICATE,
     CUSTOM_DDS_PROFILE,
@@ -20,7 +21,7 @@ from teleop_core.topics import (
 )
 from teleop_lmi import certify, certify_driver
 
-__all__ = ['Gate', 'certify_config', 'forced_warning', 'run_custom_data']
+__all__ = ['Gate', 'certify_config', 'driver_command', 'forced_warning', 'run_custom_data']
 
 
 @dataclass(frozen=True)
@@ -37,19 +38,35 @@ class Gate:
         return self.message if self.message.startswith(lead) else f'{lead}: {self.message}'
 
 
-def certify_config(config: TeleopConfig, arm: str = 'sim', arm_latency: float = 0.0) -> Gate:
+def certify_config(config: TeleopConfig, arm: str = 'sim', arm_latency: float = 0.0,
+                   driver_command: str = 'effort') -> Gate:
     """Certify the configured delays with the sound LMI, for the arm backend ``arm``.
 
-    ``driver``: the sampled loop at ``timing.publish_rate`` with ``driver.latency`` +
-    ``arm_latency`` (the command latency the launcher gives the simulated arms).
+    ``driver`` with the effort command: the sampled loop at ``timing.publish_rate`` with
+    ``driver.latency`` + ``arm_latency`` (the command latency the launcher gives the simulated
+    arms). With the impedance command the driver runs the feedback law at its own step, which
+    the sampled model does not describe: the sim-mode certificate decides, and says so.
     :raises ConfigError: the configuration has no equilibrium to certify (EquilibriumError),
         or ``arm_latency`` is negative or not finite (LmiInputError).
     """
-    if arm == 'driver':
+    if arm == 'driver' and driver_command == 'effort':
         cert = certify_driver(config, latency_s=config.driver_latency + arm_latency)
-    else:
-        cert = certify(config, condition='sound')
-    return Gate(bool(cert.certified), str(cert.message))
+        return Gate(bool(cert.certified), str(cert.message))
+    cert = certify(config, condition='sound')
+    note = (' (impedance command: the continuous certificate, the sampled model covers the '
+            'effort command only)' if arm == 'driver' else '')
+    return Gate(bool(cert.certified), str(cert.message) + note)
+
+
+def driver_command(config_path: str | Path) -> str:
+    """'impedance' when a side section of the parameter file selects it, else 'effort'.
+
+    :raises ConfigError: the file cannot be read.
+    """
+    sections = load_sections(config_path)
+    chosen = {str(sections.get(f'/{side}', {}).get('driver_command', 'effort'))
+              for side in SIDES}
+    return 'impedance' if 'impedance' in chosen else 'effort'
 
 
 def forced_warning(gate: Gate) -> str:

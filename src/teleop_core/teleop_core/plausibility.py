@@ -46,6 +46,8 @@ class Reason(StrEnum):
     FUTURE = 'future'
     STALE = 'stale'
     NOT_MONOTONIC = 'not_monotonic'
+    GAIN = 'gain'
+    """A negative gain in a driver's impedance command (:mod:`teleop_core.impedance`)."""
 
 
 def _vector(value: object, sizes: tuple[int, ...]) -> np.ndarray | Reason:
@@ -182,7 +184,7 @@ def remote_state_gate(config: TeleopConfig, side: Side | str) -> SampleGate:
     ``safety.remote_timeout``.
     """
     return SampleGate(config.safety,
-                      max_age=config.delay_to(side) + config.safety.remote_timeout)
+                      max_age=config.line_delay_to(side) + config.safety.remote_timeout)
 
 
 def local_state_gate(config: TeleopConfig) -> SampleGate:

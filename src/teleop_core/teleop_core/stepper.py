@@ -1,9 +1,10 @@
 """One side's arm and controller advanced together by a fixed step, free of any I/O.
 
-Each step at time t_k: the controller runs on the local state and the held remote sample
-(:func:`teleop_core.controller.side_control`), then the arm is integrated over [t_k, t_k + h]
-with that torque held (classical RK4, :func:`teleop_core.arm.rk4_step`). Remote samples arrive
-through :meth:`SideStepper.receive` and are held until the next one. Time is kept as an integer
+Each step at time t_k: the remote state is reconstructed at t_k - T from the samples received
+(:func:`teleop_core.controller.remote_view`, ``timing.reconstruction``), the controller runs on the
+local state and that view (:func:`teleop_core.controller.side_control`), then the arm is integrated
+over [t_k, t_k + h] with that torque held (classical RK4, :func:`teleop_core.arm.rk4_step`).
+Remote samples arrive through :meth:`SideStepper.receive`. Time is kept as an integer
 step count so that long runs do not drift.
 
 The offline simulator and the ROS side node run this same stepper (the node calls
@@ -22,11 +23,13 @@ from teleop_core.controller import (
     S_D,
     S_Q,
     S_QD,
-    S_QR,
     S_THETA,
     AdaptiveController,
+    remote_view,
     side_control,
 )
+from teleop_core.errors import SampleError
+from teleop_core.impedance import COMMAND_SIZE, advance_impedance, command_from_controller
 from teleop_core.validate import vec2
 
 __all__ = ['ArmStepper', 'SideStepper', 'side_advance', 'side_step', 'warm_kernels']
@@ -38,6 +41,7 @@ def side_step(p: np.ndarray, cp: np.ndarray, centers: np.ndarray, op_times: np.n
     """Step ``k``: controller at t_k, then RK4 of the arm (state ``s[0:4]``) to t_{k+1}."""
     h = h_ns * 1e-9
     t = k * h_ns * 1e-9
+    remote_view(cp, s, t, h)
     side_control(cp, centers, s, t, h, out)
     rk4_step(p, s[0:4], out[O_TAU:O_TAU + 2], t, h, op_times, op_forces)
 
@@ -46,7 +50,7 @@ def side_step(p: np.ndarray, cp: np.ndarray, centers: np.ndarray, op_times: np.n
 def side_advance(p: np.ndarray, cp: np.ndarray, centers: np.ndarray, op_times: np.ndarray,
                  op_forces: np.ndarray, s: np.ndarray, k0: int, n: int, h_ns: int,
                  out: np.ndarray) -> int:
-    """``n`` consecutive steps from step index ``k0`` (remote sample held throughout).
+    """``n`` consecutive steps from step index ``k0`` (no remote sample arrives meanwhile).
 
     Returns -1, or the index of the step after which the arm state stopped being finite (the
     steps stop there).
@@ -76,14 +80,18 @@ class SideStepper:
         builtin = builtin_operator and self.side is Side.MASTER
         times, forces = (op.switch_times, op.forces) if builtin else ((), ())
         self.arm = FoldedArm(sc, operator_times=times, operator_forces=forces)
-        self.controller = AdaptiveController(config.controller, config.rbf)
+        self.controller = AdaptiveController(
+            config.controller, config.rbf, reconstruction=config.reconstruction,
+            reconstruction_tau=config.reconstruction_tau,
+            remote_delay=config.line_delay_to(self.side))
+        self._lead = config.reconstruction_lead
         self.h_ns = round(config.dt * 1e9)
         self.k = 0
         s = self.controller.state
         s[S_Q:S_Q + 2] = sc.q0
         s[S_QD:S_QD + 2] = sc.qd0
         # History before t = 0: the remote side's initial state, at rest.
-        s[S_QR:S_QR + 2] = config.side(self.side.remote).q0
+        self.controller.start_remote(np.asarray(config.side(self.side.remote).q0, dtype=float))
         self.out = self.controller.out  # one output vector, written by advance() and control()
 
     def set_external_force(self, fx: float, fy: float) -> None:
@@ -130,8 +138,18 @@ class SideStepper:
         """Saturated torque applied over the last step."""
         return self.out[O_TAU:O_TAU + 2].copy()
 
+    def set_remote_delay(self, seconds: float) -> None:
+        """The delay T in force changed at run time: see the remote signal ``seconds`` late.
+
+        The channel then delivers T less the reconstruction's lead, and the reconstruction,
+        which reads one period late itself, is read at that line delay.
+
+        :raises ValueError: not finite, or shorter than the lead.
+        """
+        self.controller.remote_delay = seconds - self._lead
+
     def receive(self, stamp_ns: int, q: object, qd: object) -> None:
-        """Hold a remote sample that has already been delayed by the channel.
+        """Take a remote sample that has already been delayed by the channel.
 
         :raises SampleError: malformed or non-finite sample.
         """
@@ -159,7 +177,7 @@ class SideStepper:
         return tau
 
     def advance(self, n: int) -> None:
-        """Advance ``n`` steps with the current remote sample held.
+        """Advance ``n`` steps on the remote samples received so far.
 
         :raises ArmDivergedError: the arm state stopped being finite; the stepper is left at
             that step and must not be advanced again.
@@ -180,7 +198,8 @@ class ArmStepper:
 
     This is the simulated hardware behind a ros2_control-like topic interface: a torque command is
     held until the next one, and the operator (master) or environment force comes from
-    :meth:`set_external_force`.
+    :meth:`set_external_force`. An impedance command (:meth:`command_impedance`) is held the same
+    way, its law evaluated at every step (:mod:`teleop_core.impedance`).
 
     :param config: the validated scenario.
     :param side: which arm (geometry, impedance, friction, initial state).
@@ -194,6 +213,11 @@ class ArmStepper:
         self.k = 0
         self.x = np.array([sc.q0[0], sc.q0[1], sc.qd0[0], sc.qd0[1]], dtype=np.float64)
         self.tau = np.zeros(2)
+        self.limit = config.controller.torque_limit
+        self.impedance: np.ndarray | None = None
+        """The impedance command held (None: the torque command is)."""
+        self.impedance_faults = 0
+        """Steps whose impedance law was not finite (zero torque there)."""
 
     @property
     def t_ns(self) -> int:
@@ -201,11 +225,24 @@ class ArmStepper:
         return self.k * self.h_ns
 
     def command(self, tau: object) -> None:
-        """Hold a new torque command.
+        """Hold a new torque command (it replaces a held impedance command).
 
         :raises SampleError: malformed or non-finite command.
         """
         self.tau = vec2(tau, 'torque command')
+        self.impedance = None
+
+    def command_impedance(self, cmd: object) -> None:
+        """Hold an impedance command, checked by the caller (:func:`impedance.check_command`).
+
+        :raises SampleError: not :data:`impedance.COMMAND_SIZE` numbers.
+        """
+        arr = np.array(cmd, dtype=np.float64).reshape(-1)
+        if arr.shape != (COMMAND_SIZE,):
+            raise SampleError(f'impedance command must have {COMMAND_SIZE} elements, '
+                              f'got {arr.shape[0]}')
+        self.impedance = arr
+        self.tau = self.tau.copy()  # written in place by the law from now on
 
     def set_external_force(self, fx: float, fy: float) -> None:
         """Task-space force on the end effector on top of the configured constant one.
@@ -219,7 +256,12 @@ class ArmStepper:
 
         :raises ArmDivergedError: the arm state stopped being finite.
         """
-        self.arm.advance(self.x, self.tau, self.k, n, self.h_ns * 1e-9)
+        h = self.h_ns * 1e-9
+        if self.impedance is None:
+            self.arm.advance(self.x, self.tau, self.k, n, h)
+        else:
+            self.impedance_faults += advance_impedance(self.arm, self.x, self.impedance,
+                                                       self.limit, self.k, n, h, self.tau)
         self.k += n
 
 
@@ -233,4 +275,8 @@ def warm_kernels(config: TeleopConfig, side: Side = Side.MASTER) -> None:
     scratch.receive(0, config.side(side.remote).q0, (0.0, 0.0))
     scratch.advance(2)
     scratch.control(config.side(side).q0, (0.0, 0.0), 1)
-    ArmStepper(config, side).advance(1)
+    arm = ArmStepper(config, side)
+    arm.advance(1)
+    arm.command_impedance(command_from_controller(scratch.controller.vector, scratch.state,
+                                                  scratch.out, scratch.t))
+    arm.advance(1)
