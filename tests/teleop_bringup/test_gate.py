@@ -77,8 +77,10 @@ def test_bad_driver_latency_exits_2(no_process: None, capsys: pytest.CaptureFixt
 
 
 def test_impedance_command_keeps_the_continuous_certificate(tmp_path: Path) -> None:
-    """With driver_command impedance the law runs at the driver's step: the sim certificate
-    decides (baseline certified at 1 kHz), and the verdict says which model was used."""
+    """driver_command impedance: the law runs at the driver's step, the sim certificate decides.
+
+    Baseline is then certified at 1 kHz, and the verdict says which model was used.
+    """
     import yaml
 
     from teleop_bringup.gate import driver_command
