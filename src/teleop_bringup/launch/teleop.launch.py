@@ -43,7 +43,7 @@ from launch import LaunchDescription
 from teleop_bringup.dds_env import DEFAULT_TRANSPORT, TRANSPORTS, Discovery, dds_environment
 from teleop_bringup.dds_profile import resolve_dds_profile
 from teleop_bringup.errors import NotCertifiedError
-from teleop_bringup.gate import certify_config, run_custom_data
+from teleop_bringup.gate import certify_config, driver_command, run_custom_data
 from teleop_bringup.plan import PlanOptions, node_plan, param_args
 from teleop_bringup.sites import (
     DEFAULT_CHANNEL_AT,
@@ -71,7 +71,7 @@ def _nodes(context: Any) -> list[Any]:
     gains = arg['gains'] or None
     duration = float(arg['duration']) if arg['duration'] else None
     config = load_config(arg['config'], gains=gains, duration=duration)
-    gate = certify_config(config)
+    gate = certify_config(config, arm=arg['arm'], driver_command=driver_command(arg['config']))
     if not gate.certified and arg['force'].lower() not in ('1', 'true', 'yes'):
         raise NotCertifiedError(f'the configured delays are not certified: {gate.message} '
                                 '(force:=true to run)')

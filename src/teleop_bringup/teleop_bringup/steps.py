@@ -31,7 +31,13 @@ from teleop_bringup.dds_env import (
 from teleop_bringup.dds_profile import resolve_dds_profile
 from teleop_bringup.discovery_server import server_address, server_process
 from teleop_bringup.errors import NotCertifiedError, OutputExistsError
-from teleop_bringup.gate import Gate, certify_config, forced_warning, run_custom_data
+from teleop_bringup.gate import (
+    Gate,
+    certify_config,
+    driver_command,
+    forced_warning,
+    run_custom_data,
+)
 from teleop_bringup.node_sections import check_node_sections
 from teleop_bringup.plan import PlannedNode, PlanOptions, node_plan, ros_args
 from teleop_bringup.processes import NodeProcess
@@ -125,7 +131,8 @@ def prepare(args: argparse.Namespace) -> Prepared:
     if not site.coordinator:
         print('LMI gate: run by the coordinating site')
         return Prepared(args, config, profile, why, None, bag, [], overrides, site)
-    gate = certify_config(config)
+    gate = certify_config(config, arm=args.arm, arm_latency=args.arm_latency,
+                          driver_command=driver_command(args.config))
     print(f'LMI gate: {gate.verdict}')
     if not gate.certified:
         if not args.force:
