@@ -68,21 +68,19 @@ class Row:
     """Measurements a driver-mode side refused (stale, mostly), both sides."""
 
 
-def certified(config: TeleopConfig, rate_hz: float | None, latency_s: float | None) -> str:
-    """'yes' / 'no' from the driver certificate, 'n/a' while ``teleop_lmi`` has none.
+def certified(config: TeleopConfig, path: Path, rate_hz: float | None,
+              latency_s: float | None) -> str:
+    """'yes' / 'no': what the launcher's gate decides for this combination.
 
-    The one place that asks the certificate about a driver combination; a sim-mode row asks the
-    sim-mode certificate.
+    The gate itself (``teleop_bringup.gate.certify_config``): for the effort command the sampled
+    driver certificate at ``timing.publish_rate`` with ``driver.latency`` plus the added latency,
+    for the impedance command and in sim mode the continuous certificate.
     """
-    import teleop_lmi
+    from teleop_bringup.gate import certify_config, driver_command
 
-    if rate_hz is None or latency_s is None:
-        return 'yes' if teleop_lmi.certify(config, condition='sound').certified else 'no'
-    certify_driver = getattr(teleop_lmi, 'certify_driver', None)
-    if certify_driver is None:
-        return 'n/a'
-    verdict = certify_driver(config, rate_hz, latency_s)
-    return 'yes' if bool(getattr(verdict, 'certified', verdict)) else 'no'
+    arm = 'sim' if rate_hz is None else 'driver'
+    gate = certify_config(config, arm, latency_s or 0.0, driver_command(path))
+    return 'yes' if gate.certified else 'no'
 
 
 def saturation_share(bag: Path, limit: float, after_s: float = TRANSIENT_S) -> float:
@@ -168,7 +166,7 @@ class Bench:
         ref = self.sim_rms.get(gains)
         bag = Path(rep['bag'])
         return Row('sim' if rate is None else variant, rate, latency, gains,
-                   certified(config, rate, latency), rms, None if ref is None else rms / ref,
+                   certified(config, path, rate, latency), rms, None if ref is None else rms / ref,
                    saturation_share(bag, config.controller.torque_limit),
                    float(m['mean_abs_e1']), m['settling_time'],
                    float(sum(rep['steady_cpu'].values())), load, *_holds_and_refusals(rep))
