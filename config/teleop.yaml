@@ -37,6 +37,22 @@
     channel:
       forward_delay: 0.1            # T_m, s (master -> slave)
       backward_delay: 0.1           # T_s, s (slave -> master)
+      impairment:                   # seeded network impairments on top of the delays; all off
+        seed: 0                     # with the line and the sample index: each sample's fate
+        jitter:
+          distribution: uniform     # uniform | normal (truncated to +-bound)
+          bound: 0.0                # s; largest |jitter|, 0 = none
+          sigma: 0.005              # s; std of 'normal' before truncation
+        loss:                       # Gilbert-Elliott; independent loss: p_good_bad 0, good = p
+          p_good_bad: 0.0           # per sample, good -> bad
+          p_bad_good: 1.0           # per sample, bad -> good (1 / mean burst length)
+          good: 0.0                 # loss probability in the good state
+          bad: 0.0                  # loss probability in the bad state
+        reorder: 0                  # 1: a sample may overtake the one ahead (then dropped)
+        profile:                    # piecewise-linear delay offset over scenario time
+          times: [0.0]              # s
+          offsets: [0.0]            # s, added to both lines' delays
+          file: ''                  # or a trace 'time_s, offset_s' per row (replaces the above)
 
     timing:
       dt: 0.00025                   # s; RK4 step and controller period (4 kHz), see docs/paper.md

@@ -108,8 +108,8 @@ def test_file_errors(tmp_path: Path) -> None:
 def test_dotted_and_nested_keys_are_the_same(tmp_path: Path) -> None:
     doc = yaml.safe_load(DEFAULT_CONFIG.read_text())
     shared = doc['/**']['ros__parameters']
-    shared['channel.forward_delay'] = shared.pop('channel')['forward_delay']
-    shared['channel.backward_delay'] = 0.1
+    shared['channel.forward_delay'] = shared['channel'].pop('forward_delay')
+    shared['channel.backward_delay'] = shared['channel'].pop('backward_delay')
     path = tmp_path / 'dotted.yaml'
     path.write_text(yaml.safe_dump(doc))
     assert load_config(path).forward_delay == 0.1

@@ -68,3 +68,38 @@ def test_a_run_longer_than_the_log_bound_is_refused_up_front(config: TeleopConfi
         check_size(too_long)
     with pytest.raises(ConfigError, match='offline bound'):
         simulate(config.with_overrides(**{'scenario.duration': 1e6}))
+
+
+_IMP = 'channel.impairment.'
+
+
+@pytest.mark.parametrize(('seed', 'distribution'), [(1, 'uniform'), (5, 'normal')])
+def test_the_loop_stays_synchronized_under_loss_and_jitter(config: TeleopConfig, seed: int,
+                                                           distribution: str) -> None:
+    """5 % loss, 10 ms jitter: settled before 4 s, then |e1| < 0.05 rad (docs/impairments.md).
+
+    The other side of the bound: a delay drifting 0.3 s above the certified 0.1 s never settles.
+    """
+    base = {'scenario.duration': 10.0}
+    lossy = simulate(config.with_overrides(**base, **{
+        _IMP + 'seed': seed, _IMP + 'loss.good': 0.05, _IMP + 'jitter.bound': 0.01,
+        _IMP + 'jitter.distribution': distribution}))
+    assert lossy.metrics.settling_time is not None
+    assert lossy.metrics.settling_time < 4.0
+    assert _max_abs_e1_after(lossy, 4.0) < 0.05
+    drift = simulate(config.with_overrides(**base, **{
+        _IMP + 'profile.times': [2.0, 4.0], _IMP + 'profile.offsets': [0.0, 0.3]}))
+    assert drift.metrics.settling_time is None
+    assert _max_abs_e1_after(drift, 4.0) > 0.05
+
+
+def test_the_seed_fixes_the_impaired_run(config: TeleopConfig) -> None:
+    """The same seed gives the same run; another seed, or none, another one."""
+    def run(**values: object) -> np.ndarray:
+        return simulate(config.with_overrides(**{'scenario.duration': 2.0}, **values)).master.q
+
+    lossy = {_IMP + 'loss.good': 0.05, _IMP + 'jitter.bound': 0.01}
+    first = run(**lossy, **{_IMP + 'seed': 3})
+    assert np.array_equal(first, run(**lossy, **{_IMP + 'seed': 3}))
+    assert not np.array_equal(first, run(**lossy, **{_IMP + 'seed': 4}))
+    assert not np.array_equal(first, run())

@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from teleop_core.errors import ConfigError
+from teleop_core.impairments import Impairment, impairment_from_params
 from teleop_core.schema import GAIN_PRESETS, SCHEMA, ParamValue, spec_for
 
 __all__ = [
@@ -175,6 +176,8 @@ class TeleopConfig:
     operator: OperatorProfile
     min_decay_rate: float
     safety: SafetyParams
+    impairment: Impairment
+    """Seeded jitter, loss, reordering, delay profile of the channel (``channel.impairment.*``)."""
     parameters: Mapping[str, ParamValue] = field(repr=False)
     """The flat, validated parameter values this configuration was built from."""
     source: str = '<memory>'
@@ -186,6 +189,14 @@ class TeleopConfig:
     def delay_to(self, side: Side | str) -> float:
         """Delay of the samples that ``side`` receives from its counterpart."""
         return self.backward_delay if Side(side) is Side.MASTER else self.forward_delay
+
+    def line_delay_to(self, side: Side | str) -> float:
+        """Base delay of the channel line feeding ``side``: what the channel and sim.py apply.
+
+        The one place that says how the end-to-end delay splits between the line and the
+        receiver; the impairments' jitter and profile come on top of it.
+        """
+        return self.delay_to(side)
 
     @property
     def publish_every(self) -> int:
@@ -459,7 +470,7 @@ def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopC
         dt=f['timing.dt'], publish_rate=f['timing.publish_rate'],
         duration=f['scenario.duration'], anchor_mode=anchor_mode, gains=gains,
         operator=operator, min_decay_rate=f['lmi.min_decay_rate'], safety=_safety(p, f),
-        parameters=p, source=source)
+        impairment=impairment_from_params(p), parameters=p, source=source)
 
 
 def _safety(p: Mapping[str, ParamValue], f: Mapping[str, float]) -> SafetyParams:

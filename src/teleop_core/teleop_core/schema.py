@@ -199,6 +199,7 @@ def _shared() -> list[ParamSpec]:
                   low=0.0, high=60.0),
         ParamSpec('channel.backward_delay', d, 'backward delay T_s, slave to master', 's',
                   low=0.0, high=60.0),
+        *_impairment_specs(),
         ParamSpec('timing.dt', d, 'fixed step of the arm integrator and of the controller',
                   's', low=1e-6, high=0.1),
         ParamSpec('timing.publish_rate', d, 'rate at which each side publishes its joint state '
@@ -270,6 +271,45 @@ def _shared() -> list[ParamSpec]:
                       'rad/s', low=-1e3, high=1e3, length=2),
         ]
     return specs
+
+
+def _impairment_specs() -> list[ParamSpec]:
+    """``channel.impairment.*``: seeded jitter, loss, reordering and delay profile (off: 0s)."""
+    d, i, s, a = Kind.DOUBLE, Kind.INTEGER, Kind.STRING, Kind.DOUBLE_ARRAY
+    pre = 'channel.impairment.'
+    return [
+        ParamSpec(pre + 'seed', i, 'seed of every impairment draw; with the line and the '
+                  "sample's index it fixes each sample's fate (teleop_core.impairments)", '',
+                  low=0, high=2**31 - 1),
+        ParamSpec(pre + 'jitter.distribution', s, 'distribution of the zero-mean delay jitter: '
+                  "'uniform' on [-bound, bound] or 'normal' (sigma) truncated to it",
+                  choices=('uniform', 'normal')),
+        ParamSpec(pre + 'jitter.bound', d, 'largest |jitter| added to a sample\'s delay; 0 = no '
+                  'jitter (the delay is clipped at 0)', 's', low=0.0, high=1.0),
+        ParamSpec(pre + 'jitter.sigma', d, "standard deviation of the 'normal' jitter before "
+                  'truncation', 's', low=0.0, low_open=True, high=1.0),
+        ParamSpec(pre + 'loss.p_good_bad', d, 'Gilbert-Elliott loss: probability per sample of '
+                  'moving from the good to the bad state (0: independent loss)', '', low=0.0,
+                  high=1.0),
+        ParamSpec(pre + 'loss.p_bad_good', d, 'Gilbert-Elliott loss: probability per sample of '
+                  'moving from the bad back to the good state (1 / mean burst length)', '',
+                  low=0.0, low_open=True, high=1.0),
+        ParamSpec(pre + 'loss.good', d, 'probability that a sample is lost in the good state '
+                  '(the independent loss rate)', '', low=0.0, high=1.0),
+        ParamSpec(pre + 'loss.bad', d, 'probability that a sample is lost in the bad state', '',
+                  low=0.0, high=1.0),
+        ParamSpec(pre + 'reorder', i, '1 = each sample leaves at its own due time (the receiver '
+                  'drops one overtaken by a later sample); 0 = never before the one ahead', '',
+                  low=0, high=1),
+        ParamSpec(pre + 'profile.times', a, 'scenario times of the delay profile, strictly '
+                  'increasing; the offset is interpolated linearly between them and held '
+                  'outside', 's', low=0.0, high=1e6, min_length=1),
+        ParamSpec(pre + 'profile.offsets', a, 'delay added to the base delay of both lines at '
+                  "each of 'profile.times' ([0.0]: none)", 's', low=-60.0, high=60.0,
+                  min_length=1),
+        ParamSpec(pre + 'profile.file', s, "delay trace replacing 'profile.times'/'offsets': "
+                  "rows 'time_s, offset_s', checked at load ('': none)"),
+    ]
 
 
 SCHEMA: dict[str, ParamSpec] = {p.name: p for p in _shared()}

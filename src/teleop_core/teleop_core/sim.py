@@ -8,7 +8,10 @@ Per step k (time t_k), in this order, so that T = 0 is symmetric:
 4. both arms are integrated to t_{k+1}.
 
 This is the same stepper the side nodes run (:mod:`teleop_core.stepper`) and the same delay line
-(:mod:`teleop_core.delay`); only the scheduling differs.
+(:mod:`teleop_core.delay`); only the scheduling differs. Each queued sample carries its release
+time: stamp + T by default, or, with ``channel.impairment.*`` active, the release that
+:func:`teleop_core.impairments.schedule` gives it (lost and overtaken samples are never queued),
+computed before the run from the same seeded fates the channel node applies.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from teleop_core.controller import (
 )
 from teleop_core.delay import dl_due, dl_push
 from teleop_core.errors import ConfigError
+from teleop_core.impairments import line_fates, schedule
 from teleop_core.metrics import GainMetrics, gain_metrics
 from teleop_core.run_signals import RunSignals, run_title
 from teleop_core.stepper import SideStepper
@@ -82,10 +86,10 @@ def _log_row(log: np.ndarray, row: int, t: float, s: np.ndarray, o: np.ndarray,
 
 
 @njit
-def _deliver(line_stamps: np.ndarray, line_data: np.ndarray, line_meta: np.ndarray, t_ns: int,
-             delay_ns: int, cp: np.ndarray, s: np.ndarray) -> None:
+def _deliver(line_stamps: np.ndarray, line_data: np.ndarray, line_due: np.ndarray,
+             line_meta: np.ndarray, t_ns: int, cp: np.ndarray, s: np.ndarray) -> None:
     while True:
-        slot = dl_due(line_stamps, line_meta, t_ns, delay_ns)
+        slot = dl_due(line_due, line_meta, t_ns, 0)  # the head's release time, not its stamp
         if slot < 0:
             return
         d = line_data[slot]
@@ -93,18 +97,33 @@ def _deliver(line_stamps: np.ndarray, line_data: np.ndarray, line_meta: np.ndarr
 
 
 @njit
+def _send(line_stamps: np.ndarray, line_data: np.ndarray, line_due: np.ndarray,
+          line_meta: np.ndarray, plan: np.ndarray, row: int, t_ns: int, delay_ns: int,
+          s: np.ndarray) -> None:
+    """Queue the published sample ``row`` with its release time (``plan``; none: t + delay)."""
+    due = t_ns + delay_ns if plan.size == 0 else plan[row]
+    if due < 0:
+        return  # lost, or overtaken and refused by the receiver
+    line_due[line_meta[1] % line_due.shape[0]] = due  # the slot dl_push writes next
+    dl_push(line_stamps, line_data, line_meta, t_ns, s[S_Q], s[S_Q + 1], s[S_QD], s[S_QD + 1])
+
+
+@njit
 def closed_loop(pm: np.ndarray, ps: np.ndarray, cpm: np.ndarray, cps: np.ndarray,
                 centers: np.ndarray, op_times: np.ndarray, op_forces: np.ndarray,
                 no_times: np.ndarray, no_forces: np.ndarray,
                 sm: np.ndarray, ss: np.ndarray, om: np.ndarray, os_: np.ndarray,
-                fwd_stamps: np.ndarray, fwd_data: np.ndarray, fwd_meta: np.ndarray,
-                bwd_stamps: np.ndarray, bwd_data: np.ndarray, bwd_meta: np.ndarray,
+                fwd_stamps: np.ndarray, fwd_data: np.ndarray, fwd_due: np.ndarray,
+                fwd_meta: np.ndarray, fwd_plan: np.ndarray,
+                bwd_stamps: np.ndarray, bwd_data: np.ndarray, bwd_due: np.ndarray,
+                bwd_meta: np.ndarray, bwd_plan: np.ndarray,
                 tm_ns: int, ts_ns: int, h_ns: int, pub_every: int, k0: int, k1: int,
                 log_m: np.ndarray, log_s: np.ndarray) -> tuple[int, int]:
     """Steps [k0, k1) of the closed loop; see the module docstring for the order.
 
-    Returns (-1, -1), or (step, side: 0 master, 1 slave) of the first arm state that stopped
-    being finite; the loop stops after that step.
+    ``*_plan`` holds each published sample's release time (-1: never delivered), or is empty
+    for the constant delays ``tm_ns``/``ts_ns``. Returns (-1, -1), or (step, side: 0 master,
+    1 slave) of the first arm state that stopped being finite; the loop stops after that step.
     """
     h = h_ns * 1e-9
     for k in range(k0, k1):
@@ -112,16 +131,14 @@ def closed_loop(pm: np.ndarray, ps: np.ndarray, cpm: np.ndarray, cps: np.ndarray
         t = t_ns * 1e-9
         publish = k % pub_every == 0
         if publish:
-            dl_push(fwd_stamps, fwd_data, fwd_meta, t_ns, sm[S_Q], sm[S_Q + 1], sm[S_QD],
-                    sm[S_QD + 1])
-            dl_push(bwd_stamps, bwd_data, bwd_meta, t_ns, ss[S_Q], ss[S_Q + 1], ss[S_QD],
-                    ss[S_QD + 1])
-        _deliver(fwd_stamps, fwd_data, fwd_meta, t_ns, tm_ns, cps, ss)
-        _deliver(bwd_stamps, bwd_data, bwd_meta, t_ns, ts_ns, cpm, sm)
+            row = k // pub_every
+            _send(fwd_stamps, fwd_data, fwd_due, fwd_meta, fwd_plan, row, t_ns, tm_ns, sm)
+            _send(bwd_stamps, bwd_data, bwd_due, bwd_meta, bwd_plan, row, t_ns, ts_ns, ss)
+        _deliver(fwd_stamps, fwd_data, fwd_due, fwd_meta, t_ns, cps, ss)
+        _deliver(bwd_stamps, bwd_data, bwd_due, bwd_meta, t_ns, cpm, sm)
         side_control(cpm, centers, sm, t, h, om)
         side_control(cps, centers, ss, t, h, os_)
         if publish:
-            row = k // pub_every
             _log_row(log_m, row, t, sm, om, _step_force(op_times, op_forces, t))
             _log_row(log_s, row, t, ss, os_, 0.0)
         rk4_step(pm, sm[0:4], om[O_TAU:O_TAU + 2], t, h, op_times, op_forces)
@@ -182,9 +199,32 @@ class SimResult:
             operator=np.column_stack([m.t, m['operator_force']]))
 
 
-def _line(delay: float, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    cap = math.ceil(delay * rate) + 4
-    return np.zeros(cap, dtype=np.int64), np.zeros((cap, 4)), np.zeros(2, dtype=np.int64)
+_Queue = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""A line of the closed loop: stamps, data, release times, meta (head, tail), release plan."""
+
+
+def _line(config: TeleopConfig, line: int, n_pub: int) -> tuple[_Queue, int]:
+    """The queue of ``line`` (0 forward, 1 backward), its release plan and its base delay, ns.
+
+    The plan is empty for a constant delay; with impairments it is each sample's release time
+    (-1: dropped). The queue holds every sample in flight at once.
+    """
+    side = Side.SLAVE if line == 0 else Side.MASTER
+    delay_ns = round(config.line_delay_to(side) * 1e9)
+    period_ns = config.publish_every * round(config.dt * 1e9)
+    plan = np.zeros(0, dtype=np.int64)
+    longest = delay_ns
+    imp = config.impairment
+    if imp.active:
+        fates = line_fates(imp, line, n_pub, period_ns)
+        kept, release = schedule(fates, delay_ns, period_ns, reorder=imp.reorder)
+        plan = np.where(kept, release, -1).astype(np.int64)
+        stamps = np.arange(n_pub, dtype=np.int64) * period_ns
+        longest = int(np.max(release[kept] - stamps[kept], initial=0))
+    cap = math.ceil(longest / period_ns) + 4
+    queue: _Queue = (np.zeros(cap, dtype=np.int64), np.zeros((cap, 4)),
+                     np.zeros(cap, dtype=np.int64), np.zeros(2, dtype=np.int64), plan)
+    return queue, delay_ns
 
 
 def simulate(config: TeleopConfig, *,
@@ -206,10 +246,8 @@ def simulate(config: TeleopConfig, *,
     n_pub = (n_steps + pub_every - 1) // pub_every
     log_m = np.zeros((n_pub, _NCOL))
     log_s = np.zeros((n_pub, _NCOL))
-    fwd = _line(config.forward_delay, config.publish_rate)
-    bwd = _line(config.backward_delay, config.publish_rate)
-    tm_ns = round(config.forward_delay * 1e9)
-    ts_ns = round(config.backward_delay * 1e9)
+    fwd, tm_ns = _line(config, 0, n_pub)
+    bwd, ts_ns = _line(config, 1, n_pub)
     chunk = max(1, round(chunk_seconds / config.dt))
     no_op = np.zeros(0)
     for k0 in range(0, n_steps, chunk):
