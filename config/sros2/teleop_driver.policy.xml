@@ -6,6 +6,7 @@
       <profiles>
         <profile ns="/" node="channel">
           <topics publish="ALLOW">
+            <topic>/channel/delays</topic>
             <topic>/master/remote_state</topic>
             <topic>/parameter_events</topic>
             <topic>/rosout</topic>
@@ -119,6 +120,7 @@
             <topic>/parameter_events</topic>
           </topics>
           <topics subscribe="ALLOW">
+            <topic>/channel/delays</topic>
             <topic>/master/operator_force</topic>
             <topic>/master/remote_state</topic>
           </topics>
@@ -194,6 +196,7 @@
             <topic>/parameter_events</topic>
           </topics>
           <topics subscribe="ALLOW">
+            <topic>/channel/delays</topic>
             <topic>/diagnostics</topic>
             <topic>/master/controller_state</topic>
             <topic>/master/joint_states</topic>
@@ -237,6 +240,7 @@
             <topic>/parameter_events</topic>
           </topics>
           <topics subscribe="ALLOW">
+            <topic>/channel/delays</topic>
             <topic>/slave/remote_state</topic>
           </topics>
           <services reply="ALLOW">

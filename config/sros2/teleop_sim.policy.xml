@@ -6,6 +6,7 @@
       <profiles>
         <profile ns="/" node="channel">
           <topics publish="ALLOW">
+            <topic>/channel/delays</topic>
             <topic>/master/remote_state</topic>
             <topic>/parameter_events</topic>
             <topic>/rosout</topic>
@@ -104,6 +105,7 @@
             <topic>/parameter_events</topic>
           </topics>
           <topics subscribe="ALLOW">
+            <topic>/channel/delays</topic>
             <topic>/master/operator_force</topic>
             <topic>/master/remote_state</topic>
           </topics>
@@ -155,6 +157,7 @@
             <topic>/parameter_events</topic>
           </topics>
           <topics subscribe="ALLOW">
+            <topic>/channel/delays</topic>
             <topic>/diagnostics</topic>
             <topic>/master/controller_state</topic>
             <topic>/master/joint_states</topic>
@@ -195,6 +198,7 @@
             <topic>/parameter_events</topic>
           </topics>
           <topics subscribe="ALLOW">
+            <topic>/channel/delays</topic>
             <topic>/slave/remote_state</topic>
           </topics>
           <services reply="ALLOW">

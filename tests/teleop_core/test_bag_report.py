@@ -185,3 +185,28 @@ def test_losses_are_counted_from_the_stamps_not_the_log_time() -> None:
         scan.feed('master/joint_states', st, msg(st))
     report = scan.finish(info, None)
     assert report.remote_lost == {'master': 0, 'slave': 1}
+
+
+def test_an_impaired_offline_bag_holds_the_impaired_deliveries(config: TeleopConfig,
+                                                              tmp_path: Path) -> None:
+    """Lost samples are missing from remote_state, late ones are late by their extra delay."""
+    from teleop_core.report import scan_bag
+    from teleop_core.topics import CUSTOM_IMPAIRMENT, run_metadata
+
+    imp = 'channel.impairment.'
+    cfg = config.with_overrides(**{'scenario.duration': 1.0, imp + 'loss.good': 0.05,
+                                   imp + 'jitter.bound': 0.01, imp + 'seed': 9})
+
+    def bag(c: TeleopConfig, name: str) -> Path:
+        meta = run_metadata(c, config_path='-', certified='true', source='test')
+        return write_sim_bag(simulate(c), tmp_path / name, custom=meta)
+
+    clean = scan_bag(bag(config.with_overrides(**{'scenario.duration': 1.0}), 'clean'))
+    lossy = scan_bag(bag(cfg, 'lossy'))
+    assert '"seed": 9' in lossy.info.custom[CUSTOM_IMPAIRMENT]
+    assert clean.remote_lost == {'master': 0, 'slave': 0}
+    assert clean.late == {'master': 0, 'slave': 0}
+    for side in ('master', 'slave'):
+        assert 20 < lossy.remote_lost[side] < 90  # about 5 % of 900 samples in flight-free time
+        assert lossy.late[side] > 100
+        assert lossy.lateness[f'to_{side}'].max_ms <= 10.0 + 1e-3

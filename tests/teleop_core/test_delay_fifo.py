@@ -62,3 +62,35 @@ def test_several_lines_release_earliest_due_first() -> None:
 def test_pop_of_an_empty_line_is_an_error() -> None:
     with pytest.raises(IndexError):
         DelayFifo[bytes](0).pop()
+
+
+def test_an_item_s_extra_delay_adds_to_the_line_s_and_never_goes_below_zero() -> None:
+    line: DelayFifo[str] = DelayFifo(10 * MS)
+    line.push(0, 'a', extra_ns=5 * MS)
+    assert line.due() == 15 * MS
+    line.pop()
+    line.push(20 * MS, 'b', extra_ns=-30 * MS)
+    assert line.due() == 20 * MS  # stamp + max(0, T + extra)
+
+
+def test_in_order_an_item_waits_for_a_later_due_one_ahead_and_is_due_with_it() -> None:
+    """The release rule of teleop_core.impairments.schedule without reordering."""
+    line: DelayFifo[str] = DelayFifo(10 * MS)
+    line.push(0, 'slow', extra_ns=5 * MS)
+    line.push(1 * MS, 'fast', extra_ns=-3 * MS)
+    assert pop_due([line], 14 * MS) == []  # 'fast' is due at 8 ms but waits behind 'slow'
+    assert pop_due([line], 15 * MS) == [Released(0, 0, 'slow', 15 * MS),
+                                        Released(0, 1 * MS, 'fast', 15 * MS)]
+
+
+def test_with_reorder_each_item_leaves_at_its_own_due_time() -> None:
+    line: DelayFifo[str] = DelayFifo(10 * MS, reorder=True)
+    line.push(0, 'slow', extra_ns=5 * MS)
+    line.push(1 * MS, 'fast', extra_ns=-3 * MS)
+    line.push(2 * MS, 'tie', extra_ns=-4 * MS)  # due 8 ms like 'fast': arrival order breaks it
+    assert [r.item for r in pop_due([line], 8 * MS)] == ['fast', 'tie']
+    assert pop_due([line], 14 * MS) == []
+    assert pop_due([line], 15 * MS) == [Released(0, 0, 'slow', 15 * MS)]
+    line.push(30 * MS, 'late')
+    line.delay_ns = 0  # a delay change applies to every queued item alike
+    assert [r.due for r in pop_due([line], 30 * MS)] == [30 * MS]

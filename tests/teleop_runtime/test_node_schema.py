@@ -36,7 +36,7 @@ ALL_NODE_PARAMS = [p for _, cls, side in NODES for p in node_params(cls, side)]
 _COMMON = {'qos.reliability', 'qos.depth', 'stats_file'}
 _SIDE = {'arm', 'start_time_ns', 'loop_rate', 'controller_state_rate', 'driver_prediction_lead',
          'topics.joint_states', 'topics.remote_state', 'topics.controller_state',
-         'topics.command', *_COMMON}
+         'topics.command', 'topics.delays', *_COMMON}
 _ARM = {'start_time_ns', 'loop_rate', 'command_latency', 'command_timeout',
         'topics.joint_states', 'topics.command', *_COMMON}
 # The names are public: the launcher, the launch file and users set them (-p node:name:=value).
@@ -46,8 +46,9 @@ PUBLIC_NAMES = {
     'master_arm': _ARM | {'topics.operator_force'},
     'slave_arm': _ARM,
     'channel': {'delivery_lead', 'input_poll_period', 'delivery_threads', 'queue_limit',
-                'allow_uncertified', 'topics.master_state',
-                'topics.slave_state', 'topics.to_slave', 'topics.to_master', *_COMMON},
+                'allow_uncertified', 'start_time_ns', 'topics.master_state',
+                'topics.slave_state', 'topics.to_slave', 'topics.to_master', 'topics.delays',
+                *_COMMON},
     'operator': {'start_time_ns', 'publish_rate', 'frame_id', 'topics.operator_force',
                  *_COMMON},
     'recorder': {'bag', 'topics', 'types', 'custom_data', 'take_rate', 'start_time_ns',
@@ -135,7 +136,8 @@ def test_topic_defaults_are_under_the_side() -> None:
     for side in Side:
         for cls in (SideParams, ArmSimParams):
             topics = {p.spec.name: p.default for p in node_params(cls, side)
-                      if p.spec.name.startswith('topics.') and 'operator' not in p.spec.name}
+                      if p.spec.name.startswith('topics.') and 'operator' not in p.spec.name
+                      and p.spec.name != 'topics.delays'}  # the channel's, shared by both
             assert topics
             assert all(str(t).startswith(f'{side.value}/') for t in topics.values()), topics
 

@@ -45,11 +45,11 @@ LAUNCHER_PROBE = 'teleop_launch_probe'
 # (role, arm) -> topic fields (published, subscribed by the node, taken by its inbox helper).
 _DIRECTIONS: dict[tuple[str, str], tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]] = {
     ('side', 'sim'): (('joint_states', 'controller_state'), (),
-                      ('remote_state', 'operator_force')),
+                      ('remote_state', 'operator_force', 'delays')),
     ('side', 'driver'): (('command', 'controller_state'), ('joint_states',),
-                         ('remote_state', 'operator_force')),
+                         ('remote_state', 'operator_force', 'delays')),
     ('arm_sim', 'driver'): (('joint_states',), ('command', 'operator_force'), ()),
-    ('channel', 'sim'): (('to_slave', 'to_master'), (), ('master_state', 'slave_state')),
+    ('channel', 'sim'): (('to_slave', 'to_master', 'delays'), (), ('master_state', 'slave_state')),
     ('operator', 'sim'): (('operator_force',), (), ()),
 }
 

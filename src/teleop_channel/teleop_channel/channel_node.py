@@ -21,7 +21,14 @@ plus ``safety.remote_timeout`` (it would be stale at the receiver), is dropped a
 one released later than that after its due time, and one arriving at a line that holds
 ``queue_limit`` samples. The delays change at run time only through a parameter update
 (``ros2 param set /channel channel.forward_delay 0.2``), which must pass the same certificate as
-at start (:mod:`teleop_channel.delay_gate`) unless ``allow_uncertified`` is 1; it is logged.
+at start (:mod:`teleop_channel.delay_gate`) unless ``allow_uncertified`` is 1; it is logged and
+published on ``topics.delays`` (reliable, transient-local), where the line's delay at start is
+published too (:class:`teleop_core.delay_changes.DelayChange`).
+
+With ``channel.impairment.*`` active, each accepted sample meets the fate that
+:mod:`teleop_core.impairments` gives its index on its line (the offline simulator draws the same):
+it is dropped (counted as ``impaired_lost``) or queued with its extra delay (jitter and profile),
+in order or, with ``reorder``, by its own due time.
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ import threading
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -41,9 +49,11 @@ from sensor_msgs.msg import JointState
 
 from teleop_channel.delay_gate import certify_delays
 from teleop_channel.line_stats import LineStats
-from teleop_core.config import TeleopConfig
+from teleop_core.config import Side, TeleopConfig
+from teleop_core.delay_changes import DelayChange
 from teleop_core.delay_fifo import DelayFifo, next_due, pop_due
 from teleop_core.errors import ConfigError
+from teleop_core.impairments import LINES, FateStream
 from teleop_core.schema import SCHEMA
 from teleop_runtime.cdr import header_stamp_ns
 from teleop_runtime.clock import ros_clock_ns
@@ -51,7 +61,7 @@ from teleop_runtime.inbox import Inbox, Tap
 from teleop_runtime.node_log import log
 from teleop_runtime.node_schema import ChannelParams
 from teleop_runtime.parameters import declare_params, declare_scenario, validate_updates
-from teleop_runtime.qos import make_qos
+from teleop_runtime.qos import DELAYS_QOS, make_qos
 from teleop_runtime.run_stats import CpuClock, write_stats
 from teleop_runtime.runner import NodeThread, run_node
 from teleop_runtime.sample_gate import Refusals, stamp_reason
@@ -71,8 +81,10 @@ class _Line:
     fifo: DelayFifo[bytes]
     pub: Publisher
     stats: LineStats
-
     refusals: Refusals
+    fates: FateStream | None
+    """The line's impairment fates by sample index (None: no impairment)."""
+    receiver: Side
 
     def to_dict(self) -> dict[str, object]:
         """The line's statistics, its refusals, its queue and its current delay."""
@@ -104,6 +116,9 @@ class ChannelNode(Node):
         self._future_ns = round(config.safety.future_tolerance * 1e9)
         self._timeout_ns = round(config.safety.remote_timeout * 1e9)
         self._candidate: TeleopConfig | None = None
+        self._candidate_certified = True
+        self._period_ns = config.publish_every * round(config.dt * 1e9)
+        self._anchor_ns = p.start_time_ns if p.start_time_ns > 0 else None
         self._uncertified: list[dict[str, object]] = []
         self._cpu = CpuClock()
         self._now = ros_clock_ns(self)
@@ -114,11 +129,13 @@ class ChannelNode(Node):
         self._inbox = Inbox(self, self._now)
         qos = make_qos(p.qos)
         t = p.topics
-        self.forward = self._line('forward', t.master_state, t.to_slave, config.forward_delay,
-                                  qos)
-        self.backward = self._line('backward', t.slave_state, t.to_master,
-                                   config.backward_delay, qos)
+        self.forward = self._line(0, t.master_state, t.to_slave, qos)
+        self.backward = self._line(1, t.slave_state, t.to_master, qos)
         self._lines = (self.forward, self.backward)
+        self._delays_pub = self.create_publisher(DiagnosticStatus, t.delays, DELAYS_QOS)
+        for line in self._lines:
+            d = line.fifo.delay_ns * 1e-9
+            self._publish_delay(DelayChange(line.name, d, d, self._now(), 'start'))
         self._fifos = [line.fifo for line in self._lines]
         self._specs = {n: SCHEMA[n] for n in DELAY_PARAMS}
         self.add_on_set_parameters_callback(self._validate)
@@ -133,11 +150,32 @@ class ChannelNode(Node):
             f'{t.to_slave}), backward T_s = {config.backward_delay * 1e3:g} ms ({t.slave_state} '
             f'-> {t.to_master}), delivery lead {p.delivery_lead * 1e3:g} ms')
 
-    def _line(self, name: str, source: str, dest: str, delay_s: float, qos: QoSProfile) -> _Line:
-        """The ``name`` line from topic ``source`` to ``dest``, delayed by ``delay_s``."""
+    def _line(self, index: int, source: str, dest: str, qos: QoSProfile) -> _Line:
+        """Line ``index`` (0 forward, 1 backward) from topic ``source`` to ``dest``."""
+        name, imp = LINES[index], self.config.impairment
+        receiver = Side.SLAVE if index == 0 else Side.MASTER
+        delay_s = self.config.line_delay_to(receiver)
+        fates = FateStream(imp, index, self._period_ns) if imp.active else None
         return _Line(name, f'channel.{name}_delay', self._inbox.subscribe(JointState, source, qos),
-                     DelayFifo(round(delay_s * 1e9)), self.create_publisher(JointState, dest, qos),
-                     LineStats(self._lead_ns), Refusals())
+                     DelayFifo(round(delay_s * 1e9), reorder=imp.reorder),
+                     self.create_publisher(JointState, dest, qos), LineStats(self._lead_ns),
+                     Refusals(), fates, receiver)
+
+    def _fate(self, line: _Line, stamp: int) -> tuple[bool, int]:
+        """(lost, extra delay ns) of the sample stamped ``stamp`` on ``line``."""
+        if line.fates is None:
+            return False, 0
+        if self._anchor_ns is None:
+            self._anchor_ns = stamp  # the first sample relayed is step 0 of both sides
+        index = (stamp - self._anchor_ns + self._period_ns // 2) // self._period_ns
+        return line.fates.fate(index) if index >= 0 else (False, 0)
+
+    def _publish_delay(self, change: DelayChange) -> None:
+        level = DiagnosticStatus.OK if change.certified else DiagnosticStatus.WARN
+        self._delays_pub.publish(DiagnosticStatus(
+            level=level, name=f'{self.get_fully_qualified_name()}: {change.line} delay',
+            message=change.message(), hardware_id=change.line,
+            values=[KeyValue(key=k, value=v) for k, v in change.values()]))
 
     def _take(self) -> None:
         """Queue every plausible input sample that has arrived (called with the lock held)."""
@@ -157,7 +195,11 @@ class ChannelNode(Node):
                     self._refuse(line, reason, f'stamp {stamp} ns, arrived {arrival} ns')
                     continue
                 line.stats.arrive(stamp, arrival)
-                line.fifo.push(stamp, data)
+                lost, extra = self._fate(line, stamp)
+                if lost:
+                    line.stats.impaired_lost += 1
+                    continue
+                line.fifo.push(stamp, data, extra)
 
     def _refuse(self, line: _Line, reason: str, detail: str) -> None:
         line.refusals.count(line.tap.topic, reason)
@@ -218,7 +260,7 @@ class ChannelNode(Node):
                               f'{change}: {verdict.message}')
             self._uncertified.append({'update': delays, 'verdict': verdict.message,
                                       'ros_time_ns': self._now()})
-        self._candidate = candidate
+        self._candidate, self._candidate_certified = candidate, verdict.certified
         return SetParametersResult(successful=True, reason=verdict.message)
 
     def _apply(self, parameters: Sequence[Parameter]) -> None:
@@ -228,10 +270,14 @@ class ChannelNode(Node):
             line = next((ln for ln in self._lines if ln.delay_param == param.name), None)
             if line is None:
                 continue
-            new_ns = round(float(param.value) * 1e9)
+            # The line's delay, as at start: from the one place that splits the delay.
+            new_ns = round(self.config.line_delay_to(line.receiver) * 1e9)
             with self._cond:
                 old_ns, line.fifo.delay_ns = line.fifo.delay_ns, new_ns
+                now = self._now()
                 self._cond.notify()
+            self._publish_delay(DelayChange(line.name, old_ns * 1e-9, new_ns * 1e-9, now,
+                                            certified=self._candidate_certified))
             log(self).warning(
                 f'parameter update: {param.name} changed from {old_ns * 1e-9:g} s to '
                 f'{new_ns * 1e-9:g} s ({line.name} line, {len(line.fifo)} samples in flight)')

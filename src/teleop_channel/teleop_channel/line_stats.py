@@ -21,6 +21,8 @@ class LineStats:
         self.lead_ns = lead_ns
         self.received = 0
         self.delivered = 0
+        self.impaired_lost = 0
+        """Samples the seeded impairment dropped (teleop_core.impairments)."""
         self._err = prefaulted(capacity)
         self._latency = prefaulted(capacity)
         self._stamps = prefaulted(capacity)
@@ -51,5 +53,6 @@ class LineStats:
         err = self._err[:n] * 1e-6
         late = listed(self._stamps[:n], err, err + self.lead_ns * 1e-6 > LATE_MS)
         latency = self._latency[:min(self.received, self._latency.size)] * 1e-6
-        return {'received': self.received, 'delivered': self.delivered, 'late': late,
+        return {'received': self.received, 'delivered': self.delivered,
+                'impaired_lost': self.impaired_lost, 'late': late,
                 'input_latency_ms': summary(latency), 'delivery_error_ms': summary(err)}

@@ -131,7 +131,10 @@ def write_sim_bag(result: SimResult, path: str | Path, *,
     out = new_bag_path(path)
     cfg = result.config
     build = _Msgs()
-    delays = {'master': round(cfg.backward_delay * 1e9), 'slave': round(cfg.forward_delay * 1e9)}
+    from teleop_core.sim import release_plan
+
+    n_pub = len(result.master.data)
+    plans = {'slave': release_plan(cfg, 0, n_pub), 'master': release_plan(cfg, 1, n_pub)}
     end_ns = round(cfg.duration * 1e9)
     logs: dict[str, SideLog] = {'master': result.master, 'slave': result.slave}
     ctrl_every = max(1, round(cfg.publish_rate / CONTROLLER_STATE_RATE))
@@ -143,8 +146,10 @@ def write_sim_bag(result: SimResult, path: str | Path, *,
             ns = round(row[0] * 1e9)
             data = build.joint(side, ns, row)
             events.append((ns, 0, f'{side}/joint_states', data))
-            if ns + delays[other] <= end_ns:
-                events.append((ns + delays[other], 1, f'{other}/remote_state', data))
+            plan, delay_ns = plans[other]
+            due = int(plan[i]) if plan.size else ns + delay_ns  # -1: lost, or overtaken
+            if 0 <= due <= end_ns:
+                events.append((due, 1, f'{other}/remote_state', data))
             if i % ctrl_every == 0:
                 events.append((ns, 2, f'{side}/controller_state', build.controller(row)))
             if side == 'master' and i % force_every == 0:

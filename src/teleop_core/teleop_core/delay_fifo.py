@@ -7,7 +7,10 @@ due at ``s + T``) but is a different thing, kept apart on purpose:
 * the items are opaque (the channel's serialized bytes), where ``DelayLine`` stores (q, qd) in
   compiled kernels that the offline simulator's inner loop shares;
 * items leave in arrival order, whatever their stamps (a sample is never released before the one
-  ahead of it), where ``DelayLine`` refuses a stamp older than the previous one;
+  ahead of it, and its due time is never before that one's), where ``DelayLine`` refuses a stamp
+  older than the previous one; with ``reorder`` each leaves at its own due time instead;
+* each item may carry an extra delay of its own (the seeded jitter and delay profile of
+  :mod:`teleop_core.impairments`): it is due at stamp + max(0, T + extra);
 * the delay may change at run time (a parameter update); items in flight then become due at
   their stamp plus the new delay, still in order;
 * nothing is held once released: the receiver holds the last sample, not the channel.
@@ -15,7 +18,7 @@ due at ``s + T``) but is a different thing, kept apart on purpose:
 
 from __future__ import annotations
 
-from collections import deque
+import bisect
 from collections.abc import Sequence
 from typing import Generic, NamedTuple, TypeVar
 
@@ -25,38 +28,68 @@ T = TypeVar('T')
 
 
 class DelayFifo(Generic[T]):
-    """FIFO of ``(stamp, item)``; the head is due at its stamp + :attr:`delay_ns`.
+    """FIFO of ``(stamp, item)``; the head is due at its stamp + :attr:`delay_ns` (+ its extra).
 
     :param delay_ns: the delay T, ns (it may be changed later by assigning :attr:`delay_ns`).
+    :param reorder: release each item at its own due time, ahead of earlier items due later
+        (the queue is then kept ordered by stamp + extra, which the common T does not change).
     """
 
-    def __init__(self, delay_ns: int):
+    def __init__(self, delay_ns: int, *, reorder: bool = False):
         self.delay_ns = delay_ns
-        self._queue: deque[tuple[int, T]] = deque()
+        self.reorder = reorder
+        # (stamp + extra, arrival number, stamp, extra, item); the first two order the queue.
+        self._queue: list[tuple[int, int, int, int, T]] = []
+        self._head = 0
+        self._pushed = 0
+        self._last_due: int | None = None
         self.max_len = 0
         """Most items ever queued at once."""
 
     def __len__(self) -> int:
         """Items queued, not yet released."""
-        return len(self._queue)
+        return len(self._queue) - self._head
 
-    def push(self, stamp_ns: int, item: T) -> None:
-        """Queue ``item`` stamped ``stamp_ns`` behind everything already queued."""
-        self._queue.append((stamp_ns, item))
-        self.max_len = max(self.max_len, len(self._queue))
+    def push(self, stamp_ns: int, item: T, extra_ns: int = 0) -> None:
+        """Queue ``item`` stamped ``stamp_ns`` (with its own ``extra_ns`` on top of the delay).
+
+        In order mode it goes behind everything queued; with ``reorder``, by stamp + extra.
+        """
+        entry = (stamp_ns + extra_ns, self._pushed, stamp_ns, extra_ns, item)
+        self._pushed += 1
+        if self.reorder:
+            bisect.insort(self._queue, entry, lo=self._head, key=lambda e: e[:2])
+        else:
+            self._queue.append(entry)
+        self.max_len = max(self.max_len, len(self))
 
     def due(self) -> int | None:
-        """Time (ns) at which the head item is due, or None when empty."""
-        if not self._queue:
+        """Time (ns) at which the head item is due, or None when empty.
+
+        In order mode never before the due time of the item released last.
+        """
+        if self._head == len(self._queue):
             return None
-        return self._queue[0][0] + self.delay_ns
+        _, _, stamp, extra, _ = self._queue[self._head]
+        own = stamp + max(0, self.delay_ns + extra)
+        if self.reorder or self._last_due is None:
+            return own
+        return max(own, self._last_due)
 
     def pop(self) -> tuple[int, T]:
         """Remove and return the head ``(stamp, item)``, due or not.
 
         :raises IndexError: the FIFO is empty.
         """
-        return self._queue.popleft()
+        if self._head == len(self._queue):
+            raise IndexError('pop from an empty DelayFifo')
+        self._last_due = self.due()
+        _, _, stamp, _, item = self._queue[self._head]
+        self._head += 1
+        if self._head > 1024 and self._head * 2 > len(self._queue):
+            del self._queue[:self._head]  # amortized: the list is compacted now and then
+            self._head = 0
+        return stamp, item
 
 
 class Released(NamedTuple, Generic[T]):

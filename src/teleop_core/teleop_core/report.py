@@ -5,6 +5,10 @@ hold the topics of :data:`teleop_core.topics.RUN_TOPICS`. Memory does not grow w
 length: metrics are running sums, delays go into a sparse 1-us histogram, joint states of the two
 sides are paired by stamp with a bounded look-behind, and plot series are decimated to a fixed
 number of points chosen from the message counts before reading.
+
+The delay each remote sample is measured against is the one in force when it arrived: the run's
+configured delays (the bag's metadata), then every change the channel recorded on
+:data:`teleop_core.topics.DELAY_TOPIC` (:class:`teleop_core.delay_changes.DelaySchedule`).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from teleop_core.bag import BagInfo, BagReader, BagReadError, stamp_ns
+from teleop_core.delay_changes import DelayChange, DelayChangeError, DelaySchedule, line_feeding
 from teleop_core.metrics import GainMetrics, GainMetricsAccumulator
 from teleop_core.run_signals import RunSignals, run_title
 from teleop_core.topics import (
@@ -33,9 +38,14 @@ from teleop_core.topics import (
     CUSTOM_K,
     CUSTOM_SOURCE,
     CUSTOM_START_NS,
+    DELAY_TOPIC,
 )
 
-__all__ = ['BagReport', 'DelayStats', 'Series', 'export_csv', 'scan_bag']
+__all__ = ['LATE_MS', 'BagReport', 'DelayStats', 'DelaysInForce', 'Series', 'export_csv',
+           'scan_bag']
+
+LATE_MS = 1.0
+"""A remote sample arriving more than this after stamp + the delay in force counts as late."""
 
 SIDES = ('master', 'slave')
 _CHUNK = 4096
@@ -116,6 +126,12 @@ class BagReport:
     saturation_share: dict[str, float | None]
     series: Series | None
     error: str | None = None
+    lateness: dict[str, DelayStats] = field(default_factory=dict)
+    """Arrival minus stamp minus the delay in force then, per direction (``to_<side>``)."""
+    late: dict[str, int] = field(default_factory=dict)
+    """Remote samples later than :data:`LATE_MS` against the delay in force, per side."""
+    delay_changes: list[dict[str, Any]] = field(default_factory=list)
+    """The channel's delay records (start and accepted changes), in bag order."""
 
     def title(self) -> str:
         """Figure title naming the run's configuration, from the bag's metadata and delays."""
@@ -164,9 +180,47 @@ class BagReport:
             'remote_lost': self.remote_lost,
             'remote_reordered': self.remote_reordered,
             'saturation_share': self.saturation_share,
+            'lateness': {k: v.__dict__ for k, v in self.lateness.items()},
+            'late': self.late, 'delay_changes': self.delay_changes,
             'custom': dict(self.info.custom),
             'error': self.error,
         }
+
+
+class DelaysInForce:
+    """The delay in force on the line to each side over a run, from the bag.
+
+    :param custom: the bag's custom_data (the configured delays: the initial ones).
+    """
+
+    def __init__(self, custom: dict[str, str]):
+        self.lines: dict[str, DelaySchedule | None] = {}
+        for side, key in (('slave', CUSTOM_FORWARD_DELAY), ('master', CUSTOM_BACKWARD_DELAY)):
+            try:
+                self.lines[side] = DelaySchedule(round(float(custom[key]) * 1e9))
+            except (KeyError, ValueError):
+                self.lines[side] = None  # known from the channel's start record, if any
+        self.changes: list[dict[str, Any]] = []
+
+    def record(self, values: dict[str, str]) -> None:
+        """A record of the channel's delay topic.
+
+        :raises DelayChangeError: a malformed record.
+        """
+        change = DelayChange.from_values(values)
+        self.changes.append(change.__dict__)
+        side = 'slave' if change.line == line_feeding('slave') else 'master'
+        new_ns = round(change.new_s * 1e9)
+        schedule = self.lines[side]
+        if schedule is None:
+            self.lines[side] = DelaySchedule(new_ns)
+        else:
+            schedule.add(change.time_ns, new_ns)
+
+    def lateness_ns(self, side: str, stamp: int, arrival: int) -> int | None:
+        """How much later than stamp + the delay then in force a sample reached ``side``."""
+        schedule = self.lines[side]
+        return None if schedule is None else arrival - stamp - schedule.at(arrival)
 
 
 class _Pairing:
@@ -286,6 +340,10 @@ class _Scanner:
         self.reordered = dict.fromkeys(SIDES, 0)
         self.last_remote: dict[str, int] = {}
         self.sat = {s: [0, 0] for s in SIDES}
+        self.in_force = DelaysInForce(dict(info.custom))
+        self.lateness = {s: _Histogram() for s in SIDES}
+        self.late = dict.fromkeys(SIDES, 0)
+        self.bad_records = 0
         self.last_ns = 0
         self.start = window[0] if window is not None else None
 
@@ -298,6 +356,10 @@ class _Scanner:
     def remote_state(self, side: str, ns: int, msg: Any) -> None:
         st = stamp_ns(msg)
         self.delays[side].add(ns - st)
+        late = self.in_force.lateness_ns(side, st, ns)
+        if late is not None:
+            self.lateness[side].add(late)
+            self.late[side] += int(late > LATE_MS * 1e6)
         if side in self.last_remote and st <= self.last_remote[side]:
             self.reordered[side] += 1
         self.last_remote[side] = st
@@ -332,6 +394,12 @@ class _Scanner:
 
     def feed(self, topic: str, ns: int, msg: Any) -> None:
         self.last_ns = ns
+        if topic == DELAY_TOPIC:
+            try:
+                self.in_force.record({kv.key: kv.value for kv in msg.values})
+            except DelayChangeError:
+                self.bad_records += 1
+            return
         side, _, kind = topic.partition('/')
         if side not in SIDES:
             return
@@ -356,7 +424,9 @@ class _Scanner:
             remote_lost=self.lost, remote_reordered=self.reordered,
             saturation_share={s: (n / total if total else None)
                               for s, (n, total) in self.sat.items()},
-            series=self.series, error=error)
+            series=self.series, error=error,
+            lateness={f'to_{s}': _delay_stats(self.lateness[s]) for s in SIDES},
+            late=self.late, delay_changes=self.in_force.changes)
 
 
 def _window(info: BagInfo) -> tuple[int, int] | None:

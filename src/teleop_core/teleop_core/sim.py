@@ -45,7 +45,8 @@ from teleop_core.metrics import GainMetrics, gain_metrics
 from teleop_core.run_signals import RunSignals, run_title
 from teleop_core.stepper import SideStepper
 
-__all__ = ['LOG_COLUMNS', 'MAX_LOG_SAMPLES', 'SideLog', 'SimResult', 'check_size', 'simulate']
+__all__ = ['LOG_COLUMNS', 'MAX_LOG_SAMPLES', 'SideLog', 'SimResult', 'check_size',
+           'release_plan', 'simulate']
 
 LOG_COLUMNS = ('t', 'q1', 'q2', 'qd1', 'qd2', 'tau1', 'tau2', 'r1', 'r2', 'e1', 'e2',
                'theta_hat', 'd_hat', 'sigma_sq', 'saturated', 'operator_force')
@@ -203,24 +204,36 @@ _Queue = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 """A line of the closed loop: stamps, data, release times, meta (head, tail), release plan."""
 
 
-def _line(config: TeleopConfig, line: int, n_pub: int) -> tuple[_Queue, int]:
-    """The queue of ``line`` (0 forward, 1 backward), its release plan and its base delay, ns.
+def release_plan(config: TeleopConfig, line: int, n_pub: int) -> tuple[np.ndarray, int]:
+    """Release times of the first ``n_pub`` samples of ``line``, and its base delay, ns.
 
-    The plan is empty for a constant delay; with impairments it is each sample's release time
-    (-1: dropped). The queue holds every sample in flight at once.
+    Line 0 is forward, 1 backward; a release is ns of scenario time, -1 never delivered (lost,
+    or overtaken and refused by the receiver). The plan is empty when the line is not impaired
+    (every sample at stamp + delay).
     """
     side = Side.SLAVE if line == 0 else Side.MASTER
     delay_ns = round(config.line_delay_to(side) * 1e9)
-    period_ns = config.publish_every * round(config.dt * 1e9)
-    plan = np.zeros(0, dtype=np.int64)
-    longest = delay_ns
     imp = config.impairment
-    if imp.active:
-        fates = line_fates(imp, line, n_pub, period_ns)
-        kept, release = schedule(fates, delay_ns, period_ns, reorder=imp.reorder)
-        plan = np.where(kept, release, -1).astype(np.int64)
+    if not imp.active:
+        return np.zeros(0, dtype=np.int64), delay_ns
+    period_ns = config.publish_every * round(config.dt * 1e9)
+    kept, release = schedule(line_fates(imp, line, n_pub, period_ns), delay_ns, period_ns,
+                             reorder=imp.reorder)
+    return np.where(kept, release, -1).astype(np.int64), delay_ns
+
+
+def _line(config: TeleopConfig, line: int, n_pub: int) -> tuple[_Queue, int]:
+    """The queue of ``line``, its release plan and its base delay, ns.
+
+    The queue holds every sample in flight at once.
+    """
+    plan, delay_ns = release_plan(config, line, n_pub)
+    period_ns = config.publish_every * round(config.dt * 1e9)
+    longest = delay_ns
+    if plan.size:
+        kept = plan >= 0
         stamps = np.arange(n_pub, dtype=np.int64) * period_ns
-        longest = int(np.max(release[kept] - stamps[kept], initial=0))
+        longest = int(np.max(plan[kept] - stamps[kept], initial=0))
     cap = math.ceil(longest / period_ns) + 4
     queue: _Queue = (np.zeros(cap, dtype=np.int64), np.zeros((cap, 4)),
                      np.zeros(cap, dtype=np.int64), np.zeros(2, dtype=np.int64), plan)

@@ -9,6 +9,7 @@ Every name here is relative (the default root namespace gives ``/master/joint_st
 
 from __future__ import annotations
 
+import json
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -26,12 +27,15 @@ __all__ = [
     'CUSTOM_DURATION',
     'CUSTOM_FORWARD_DELAY',
     'CUSTOM_GAINS',
+    'CUSTOM_IMPAIRMENT',
     'CUSTOM_K',
     'CUSTOM_SOURCE',
     'CUSTOM_START_NS',
     'CUSTOM_WARNING',
+    'DELAY_TOPIC',
     'DIAGNOSTICS_TOPIC',
     'DIAGNOSTIC_ARRAY',
+    'DIAGNOSTIC_STATUS',
     'FLOAT64_ARRAY',
     'JOINT_STATE',
     'OPERATOR_FORCE_RATE',
@@ -46,6 +50,7 @@ JOINT_STATE = 'sensor_msgs/msg/JointState'
 FLOAT64_ARRAY = 'std_msgs/msg/Float64MultiArray'
 WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+DIAGNOSTIC_STATUS = 'diagnostic_msgs/msg/DiagnosticStatus'
 
 DIAGNOSTICS_TOPIC = 'diagnostics'
 """Where every node reports its health (one DiagnosticStatus per node, about 1 Hz)."""
@@ -73,8 +78,13 @@ RUN_TOPICS: dict[str, str] = {
 }
 """The topics of a simulated run and their types."""
 
-RECORDED_TOPICS: dict[str, str] = {**RUN_TOPICS, DIAGNOSTICS_TOPIC: DIAGNOSTIC_ARRAY}
-"""What the recorder keeps of a distributed run: its topics and the nodes' health."""
+DELAY_TOPIC = 'channel/delays'
+"""The channel's delay per line at start and every accepted change (reliable, transient-local;
+key/values of :class:`teleop_core.delay_changes.DelayChange`)."""
+
+RECORDED_TOPICS: dict[str, str] = {**RUN_TOPICS, DIAGNOSTICS_TOPIC: DIAGNOSTIC_ARRAY,
+                                   DELAY_TOPIC: DIAGNOSTIC_STATUS}
+"""What the recorder keeps of a distributed run: its topics, the nodes' health, the delays."""
 
 # Keys of the bag's custom metadata (metadata.yaml, custom_data).
 CUSTOM_GAINS = 'teleop.gains'
@@ -92,6 +102,8 @@ CUSTOM_K = 'teleop.k'
 CUSTOM_A = 'teleop.a'
 CUSTOM_FORWARD_DELAY = 'teleop.forward_delay'
 CUSTOM_BACKWARD_DELAY = 'teleop.backward_delay'
+CUSTOM_IMPAIRMENT = 'teleop.impairment'
+"""The channel's impairment settings and seed (JSON of ``Impairment.to_dict``)."""
 
 
 def run_metadata(config: TeleopConfig, *, config_path: str, certified: str,
@@ -106,7 +118,8 @@ def run_metadata(config: TeleopConfig, *, config_path: str, certified: str,
             CUSTOM_K: f'{config.controller.k:g}', CUSTOM_A: f'{config.controller.a:g}',
             CUSTOM_FORWARD_DELAY: f'{config.forward_delay:g}',
             CUSTOM_BACKWARD_DELAY: f'{config.backward_delay:g}',
-            CUSTOM_DURATION: f'{config.duration:g}'}
+            CUSTOM_DURATION: f'{config.duration:g}',
+            CUSTOM_IMPAIRMENT: json.dumps(config.impairment.to_dict(), sort_keys=True)}
 
 
 def joint_names(side: str) -> list[str]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from teleop_core.delay_changes import DelaySchedule
 from teleop_runtime.run_stats import listed, prefaulted, summary
 
 __all__ = ['LinkStats']
@@ -12,12 +13,16 @@ __all__ = ['LinkStats']
 class LinkStats:
     """Delay error, loss, reordering and duplicates of the samples arriving on ``remote_state``.
 
+    The error of a sample is against the delay in force when it arrived (:meth:`set_delay`: the
+    channel's changes), so that the samples after a change are not counted late.
+
     :param expected_delay_ns: the configured delay of the line feeding this side.
     :param period_ns: the sample period, to count the samples lost between two arrivals.
     """
 
     def __init__(self, expected_delay_ns: int, period_ns: int, capacity: int = 1 << 19):
         self.expected_ns = expected_delay_ns
+        self.delays = DelaySchedule(expected_delay_ns)
         self.period_ns = period_ns
         self._err = prefaulted(capacity)
         self._stamp = prefaulted(capacity)
@@ -28,10 +33,15 @@ class LinkStats:
         self.refused = 0
         self._last = -1
 
+    def set_delay(self, time_ns: int, delay_ns: int) -> None:
+        """From ROS time ``time_ns`` on, the line's delay is ``delay_ns``."""
+        self.delays.add(time_ns, delay_ns)
+        self.expected_ns = self.delays.at(2**62)
+
     def arrive(self, stamp: int, now: int) -> None:
         """Account one sample stamped ``stamp`` arriving at ``now``."""
         if self.count < self._err.size:
-            self._err[self.count] = now - stamp - self.expected_ns
+            self._err[self.count] = now - stamp - self.delays.at(now)
             self._stamp[self.count] = stamp
         self.count += 1
         if self._last >= 0:
@@ -57,4 +67,5 @@ class LinkStats:
                 'received': self.count, 'lost': self.lost, 'reordered': self.reordered,
                 'duplicates': self.duplicates, 'refused': self.refused,
                 'expected_delay_ms': self.expected_ns * 1e-6,
+                'delay_changes': [[t, d * 1e-6] for t, d in self.delays.changes],
                 'delay_error_ms': summary(err)}

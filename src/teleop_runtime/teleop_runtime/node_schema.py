@@ -24,7 +24,12 @@ from typing import TYPE_CHECKING, Any, TypeVar, Union, get_args, get_origin, get
 
 from teleop_core.config import Side
 from teleop_core.schema import Kind, ParamSpec, ParamValue
-from teleop_core.topics import CONTROLLER_STATE_RATE, OPERATOR_FORCE_RATE, RECORDED_TOPICS
+from teleop_core.topics import (
+    CONTROLLER_STATE_RATE,
+    DELAY_TOPIC,
+    OPERATOR_FORCE_RATE,
+    RECORDED_TOPICS,
+)
 
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
@@ -214,6 +219,9 @@ class SideTopics:
                          '{side}/effort_controller/commands')
     operator_force: str | None = param('operator force on the master end effector',
                                        'master/operator_force', sides=(Side.MASTER,))
+    delays: str = param("the channel's delay in force per line, diagnostic_msgs/"
+                        'DiagnosticStatus (transient-local: the changes before the side started '
+                        'too)', DELAY_TOPIC)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -290,6 +298,9 @@ class ChannelTopics:
                           'slave/remote_state')
     to_master: str = param('backward line output, delayed by channel.backward_delay',
                            'master/remote_state')
+    delays: str = param('delay per line at start and at every accepted change, '
+                        'diagnostic_msgs/DiagnosticStatus, reliable and transient-local',
+                        DELAY_TOPIC)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -313,6 +324,12 @@ class ChannelParams:
                              'line is dropped and counted', 10000, unit='messages', low=1,
                              high=10_000_000)
     # Read-only on purpose: bypassing the certificate is a decision taken at start.
+    # Not the launcher's start handshake: only the impairments need it, and a channel without it
+    # counts from the first sample it relays (the sides' step 0, stamped at the start).
+    start_time_ns: int = param('ROS time of the scenario start t = 0; sample i of a line is the '
+                               'one stamped start + i / publish_rate (its impairment fate); -1 '
+                               '= the stamp of the first sample relayed', START_UNSET, unit='ns',
+                               low=START_UNSET, high=2**63 - 1)
     allow_uncertified: int = param('1 = accept a run-time delay update the LMI does not certify '
                                    '(logged at WARN, recorded in the statistics); 0 = refuse it '
                                    'with the verdict', 0, low=0, high=1)

@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from teleop_runtime.node_schema import QosParams
 
-__all__ = ['RELIABILITY', 'make_qos']
+__all__ = ['DELAYS_QOS', 'RELIABILITY', 'make_qos']
 
 RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
                'best_effort': ReliabilityPolicy.BEST_EFFORT}
 """The policy of each ``qos.reliability`` choice (:data:`node_schema.RELIABILITIES`)."""
+
+DELAYS_QOS = QoSProfile(  # type: ignore[no-untyped-call]
+    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""QoS of the channel's delay records: a subscriber that joins late still gets the last 100."""
 
 
 def make_qos(qos: QosParams) -> QoSProfile:

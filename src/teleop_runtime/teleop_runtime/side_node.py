@@ -21,7 +21,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Protocol
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -30,6 +30,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from teleop_core.config import Side
 from teleop_core.controller import O_E, O_R, O_SAT, O_SIG2, O_TAU
+from teleop_core.delay_changes import DelayChange, DelayChangeError, line_feeding
 from teleop_core.stepper import SideStepper, warm_kernels
 from teleop_core.topics import CONTROLLER_STATE_FIELDS, DIAGNOSTICS_TOPIC
 from teleop_runtime.cdr import decode_joint_state
@@ -42,7 +43,7 @@ from teleop_runtime.link_stats import LinkStats
 from teleop_runtime.node_log import log
 from teleop_runtime.node_schema import SideParams
 from teleop_runtime.parameters import StartTime, declare_params, declare_scenario
-from teleop_runtime.qos import make_qos
+from teleop_runtime.qos import DELAYS_QOS, make_qos
 from teleop_runtime.run_stats import CpuClock, RateStats, write_stats
 from teleop_runtime.runner import NodeThread, RMWError, run_node
 from teleop_runtime.sample_gate import Refusals, force_reason, stamp_reason, state_reason
@@ -91,7 +92,7 @@ class SideNode(Node):
         """Passes of the backend: loop cycles (sim) or measurements used (driver)."""
         self.published = RateStats()
         """Samples published: joint_states (sim) or commands (driver)."""
-        delay_ns = round(self.config.delay_to(side) * 1e9)
+        delay_ns = round(self.config.line_delay_to(side) * 1e9)
         self.link = LinkStats(delay_ns, self.config.publish_every * self.stepper.h_ns)
         self._init_safety(delay_ns)
         topics = self.params.topics
@@ -105,6 +106,8 @@ class SideNode(Node):
                                              self.qos)
         self._inbox = Inbox(self, self.now)
         self._remote = self._inbox.subscribe(JointState, topics.remote_state, self.qos)
+        self._line = line_feeding(side.value)
+        self._delays = self._inbox.subscribe(DiagnosticStatus, topics.delays, DELAYS_QOS)
         self._operator = (None if topics.operator_force is None else
                           self._inbox.subscribe(WrenchStamped, topics.operator_force, self.qos))
         self.backend: SideBackend = (SimBackend(self) if self.params.arm == 'sim'
@@ -150,6 +153,8 @@ class SideNode(Node):
         advances the stepper to it, so that the input is held from its arrival step). Returns
         the latest arrival time, at least ``now``.
         """
+        for data, _ in self._delays.drain():
+            self._apply_delay(data)
         events: list[tuple[int, bool, bytes]] = [(t, True, d) for d, t in self._remote.drain()]
         if self._operator is not None:
             events += [(t, False, d) for d, t in self._operator.drain()]
@@ -189,6 +194,27 @@ class SideNode(Node):
         self.stepper.receive(stamp - self.start_time.ns, q, qd)
         self.link.arrive(stamp, arrival)
         self.link_watch.feed(stamp - self.start_time.ns)
+
+    def _apply_delay(self, data: bytes) -> None:
+        """A delay record of the channel: the stats and the staleness limit follow its line."""
+        try:
+            msg = deserialize_message(data, DiagnosticStatus)
+            change = DelayChange.from_values({kv.key: kv.value for kv in msg.values})
+        except (RMWError, DelayChangeError) as exc:
+            self.refuse('delays', 'malformed', str(exc))
+            return
+        if change.line != self._line:
+            return
+        delay_ns = round(change.new_s * 1e9)
+        self.link.set_delay(change.time_ns, delay_ns)
+        self._link_limit_ns = delay_ns + round(self.config.safety.remote_timeout * 1e9)
+        self.link_watch.limit_ns = self._link_limit_ns
+        # The receiver's own use of the delay (its reconstruction), where the stepper has one.
+        set_remote_delay = getattr(self.stepper, 'set_remote_delay', None)
+        if set_remote_delay is not None:
+            set_remote_delay(change.new_s)
+        log(self).info(f'delay in force: {change.message()} (staleness limit '
+                       f'{self._link_limit_ns * 1e-6:g} ms)')
 
     def _apply_operator(self, data: bytes, arrival: int) -> None:
         try:

@@ -23,7 +23,7 @@ from datetime import UTC, datetime
 from typing import Any
 
 from teleop_core.bag import BagError, BagReader
-from teleop_core.report import BagReport, scan_bag
+from teleop_core.report import LATE_MS, BagReport, scan_bag
 from teleop_core.topics import CUSTOM_GAINS
 
 __all__ = ['main']
@@ -110,6 +110,15 @@ def _print_metrics(r: BagReport) -> None:
     for key, d in r.delays.items():
         print(f'  delay {key:<10}        median {_fmt(d.median_ms, ".3f")} ms, '
               f'p99 {_fmt(d.p99_ms, ".3f")} ms, max {_fmt(d.max_ms, ".3f")} ms ({d.count} msgs)')
+    for key, d in r.lateness.items():
+        side = key.removeprefix('to_')
+        print(f'  lateness {key:<10}     median {_fmt(d.median_ms, ".3f")} ms, '
+              f'max {_fmt(d.max_ms, ".3f")} ms against the delay in force; '
+              f'{r.late.get(side, 0)} later than {LATE_MS:g} ms')
+    for c in r.delay_changes:
+        if c['reason'] == 'update':
+            print(f"  delay change            {c['line']} {c['old_s']:g} s -> {c['new_s']:g} s "
+                  f"at {_time(c['time_ns'])}")
     for side, js in r.joint_states.items():
         print(f"  {side}/joint_states      {js['count']} msgs, lost {js['lost']}, "
               f"missing at start {js['missing_at_start']}, "
