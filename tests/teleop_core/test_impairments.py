@@ -18,6 +18,7 @@ from teleop_core.impairments import (
     line_fates,
     load_trace,
     schedule,
+    staleness,
 )
 
 MS = 1_000_000
@@ -204,3 +205,12 @@ def test_profile_times_must_increase(config: TeleopConfig) -> None:
     with pytest.raises(ConfigError, match='element 1 = 1 s follows 2 s'):
         config.with_overrides(**{pre + 'profile.times': [2.0, 1.0],
                                  pre + 'profile.offsets': [0.0, 0.1]})
+
+
+def test_staleness_is_the_oldest_the_newest_sample_gets() -> None:
+    """Two deliveries 1 ms apart: age T; after a lost sample: T + P, counted above T + P / 2."""
+    kept = np.array([True, True, False, True])
+    release = np.array([10, 11, 12, 13]) * MS
+    assert staleness(kept, release, P, 11 * MS) == (12 * MS, 1)
+    assert staleness(kept, release, P, 12 * MS) == (12 * MS, 0)
+    assert staleness(kept[:1], release[:1], P, 0) == (0, 0)

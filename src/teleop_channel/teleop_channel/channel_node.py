@@ -134,7 +134,7 @@ class ChannelNode(Node):
         self._lines = (self.forward, self.backward)
         self._delays_pub = self.create_publisher(DiagnosticStatus, t.delays, DELAYS_QOS)
         for line in self._lines:
-            d = line.fifo.delay_ns * 1e-9
+            d = line.fifo.delay_ns / 1e9  # division: 0.15 s stays 0.15, not 0.15000000000000002
             self._publish_delay(DelayChange(line.name, d, d, self._now(), 'start'))
         self._fifos = [line.fifo for line in self._lines]
         self._specs = {n: SCHEMA[n] for n in DELAY_PARAMS}
@@ -276,7 +276,7 @@ class ChannelNode(Node):
                 old_ns, line.fifo.delay_ns = line.fifo.delay_ns, new_ns
                 now = self._now()
                 self._cond.notify()
-            self._publish_delay(DelayChange(line.name, old_ns * 1e-9, new_ns * 1e-9, now,
+            self._publish_delay(DelayChange(line.name, old_ns / 1e9, new_ns / 1e9, now,
                                             certified=self._candidate_certified))
             log(self).warning(
                 f'parameter update: {param.name} changed from {old_ns * 1e-9:g} s to '

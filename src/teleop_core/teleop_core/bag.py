@@ -51,8 +51,11 @@ def _typestore() -> Any:
     return get_typestore(Stores.ROS2_JAZZY)
 
 
-def bag_qos(*, reliable: bool = True, depth: int = 1000) -> Any:
-    """A keep-last, volatile QoS profile as rosbags stores it in ``offered_qos_profiles``."""
+def bag_qos(*, reliable: bool = True, depth: int = 1000, transient_local: bool = False) -> Any:
+    """A keep-last QoS profile as rosbags stores it in ``offered_qos_profiles``.
+
+    Volatile unless ``transient_local`` (the channel's delay records).
+    """
     from rosbags.interfaces import (
         Qos,
         QosDurability,
@@ -64,7 +67,8 @@ def bag_qos(*, reliable: bool = True, depth: int = 1000) -> Any:
     never = QosTime(sec=9223372036, nsec=854775807)
     return Qos(history=QosHistory.KEEP_LAST, depth=depth,
                reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-               durability=QosDurability.VOLATILE, deadline=never, lifespan=never,
+               durability=(QosDurability.TRANSIENT_LOCAL if transient_local
+                           else QosDurability.VOLATILE), deadline=never, lifespan=never,
                liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=never,
                avoid_ros_namespace_conventions=False)
 

@@ -18,7 +18,8 @@ due at ``s + T``) but is a different thing, kept apart on purpose:
 
 from __future__ import annotations
 
-import bisect
+import heapq
+from collections import deque
 from collections.abc import Sequence
 from typing import Generic, NamedTuple, TypeVar
 
@@ -32,35 +33,34 @@ class DelayFifo(Generic[T]):
 
     :param delay_ns: the delay T, ns (it may be changed later by assigning :attr:`delay_ns`).
     :param reorder: release each item at its own due time, ahead of earlier items due later
-        (the queue is then kept ordered by stamp + extra, which the common T does not change).
+        (a heap ordered by stamp + extra, which the common T does not change).
     """
 
     def __init__(self, delay_ns: int, *, reorder: bool = False):
         self.delay_ns = delay_ns
         self.reorder = reorder
-        # (stamp + extra, arrival number, stamp, extra, item); the first two order the queue.
-        self._queue: list[tuple[int, int, int, int, T]] = []
-        self._head = 0
+        self._queue: deque[tuple[int, int, T]] = deque()  # (stamp, extra, item)
+        self._heap: list[tuple[int, int, int, int, T]] = []  # (stamp + extra, n, stamp, ...)
         self._pushed = 0
-        self._last_due: int | None = None
+        self._last_due = -(1 << 62)
         self.max_len = 0
         """Most items ever queued at once."""
 
     def __len__(self) -> int:
         """Items queued, not yet released."""
-        return len(self._queue) - self._head
+        return len(self._heap) if self.reorder else len(self._queue)
 
     def push(self, stamp_ns: int, item: T, extra_ns: int = 0) -> None:
         """Queue ``item`` stamped ``stamp_ns`` (with its own ``extra_ns`` on top of the delay).
 
         In order mode it goes behind everything queued; with ``reorder``, by stamp + extra.
         """
-        entry = (stamp_ns + extra_ns, self._pushed, stamp_ns, extra_ns, item)
-        self._pushed += 1
         if self.reorder:
-            bisect.insort(self._queue, entry, lo=self._head, key=lambda e: e[:2])
+            heapq.heappush(self._heap, (stamp_ns + extra_ns, self._pushed, stamp_ns, extra_ns,
+                                        item))
+            self._pushed += 1
         else:
-            self._queue.append(entry)
+            self._queue.append((stamp_ns, extra_ns, item))
         self.max_len = max(self.max_len, len(self))
 
     def due(self) -> int | None:
@@ -68,27 +68,27 @@ class DelayFifo(Generic[T]):
 
         In order mode never before the due time of the item released last.
         """
-        if self._head == len(self._queue):
+        if self.reorder:
+            if not self._heap:
+                return None
+            _, _, stamp, extra, _ = self._heap[0]
+            return stamp + max(0, self.delay_ns + extra)
+        if not self._queue:
             return None
-        _, _, stamp, extra, _ = self._queue[self._head]
-        own = stamp + max(0, self.delay_ns + extra)
-        if self.reorder or self._last_due is None:
-            return own
-        return max(own, self._last_due)
+        stamp, extra, _ = self._queue[0]
+        return max(stamp + max(0, self.delay_ns + extra), self._last_due)
 
     def pop(self) -> tuple[int, T]:
         """Remove and return the head ``(stamp, item)``, due or not.
 
         :raises IndexError: the FIFO is empty.
         """
-        if self._head == len(self._queue):
-            raise IndexError('pop from an empty DelayFifo')
-        self._last_due = self.due()
-        _, _, stamp, _, item = self._queue[self._head]
-        self._head += 1
-        if self._head > 1024 and self._head * 2 > len(self._queue):
-            del self._queue[:self._head]  # amortized: the list is compacted now and then
-            self._head = 0
+        if self.reorder:
+            _, _, stamp, _, item = heapq.heappop(self._heap)
+            return stamp, item
+        due = self.due()
+        stamp, _, item = self._queue.popleft()
+        self._last_due = due if due is not None else self._last_due
         return stamp, item
 
 

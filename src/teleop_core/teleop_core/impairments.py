@@ -34,7 +34,8 @@ import numpy as np
 from teleop_core.errors import ConfigError
 
 __all__ = ['DISTRIBUTIONS', 'LINES', 'FateStream', 'Impairment', 'LineFates', 'TraceError',
-           'impairment_from_params', 'line_fates', 'load_trace', 'schedule', 'uniforms']
+           'impairment_from_params', 'line_fates', 'load_trace', 'schedule', 'staleness',
+           'uniforms']
 
 LINES = ('forward', 'backward')
 """Line index 0: master -> slave (``channel.forward_delay``); 1: slave -> master."""
@@ -334,3 +335,19 @@ def schedule(fates: LineFates, base_delay_ns: int, period_ns: int, *,
     later_min = np.concatenate([later_min[1:], [big]])
     kept_now: np.ndarray = kept & (due <= later_min)
     return kept_now, due
+
+
+def staleness(kept: np.ndarray, release: np.ndarray, period_ns: int,
+              limit_ns: int) -> tuple[int, int]:
+    """The receiver's view of a schedule: the oldest its newest sample gets, and the outages.
+
+    Just before each delivery the newest sample held is the previous kept one; its age then is
+    the largest in between. Returns (largest age ns, number of deliveries that ended an age
+    above ``limit_ns``: the times a side's staleness watchdog, ``delay + safety.remote_timeout``,
+    would have held).
+    """
+    idx = np.flatnonzero(kept)
+    if idx.size < 2:
+        return 0, 0
+    ages = release[idx[1:]] - idx[:-1].astype(np.int64) * period_ns
+    return int(ages.max()), int(np.count_nonzero(ages > limit_ns))

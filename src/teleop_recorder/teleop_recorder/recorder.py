@@ -21,20 +21,20 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from teleop_core import crash_safe_bag
 from teleop_core.bag import bag_qos
-from teleop_core.topics import CUSTOM_START_NS
+from teleop_core.topics import CUSTOM_START_NS, DELAY_TOPIC
 from teleop_runtime.errors import NodeConfigError
 from teleop_runtime.inbox import Inbox, Tap
 from teleop_runtime.node_log import log
 from teleop_runtime.node_schema import RecorderParams
 from teleop_runtime.parameters import StartTime, declare_params
-from teleop_runtime.qos import make_qos
+from teleop_runtime.qos import DELAYS_QOS, make_qos
 from teleop_runtime.run_stats import CpuClock, write_stats
 from teleop_runtime.runner import NodeThread, RCLError, run_node
 
@@ -44,7 +44,8 @@ __all__ = ['RecorderNode', 'main']
 def _bag_qos(profile: QoSProfile) -> Qos:
     """The subscription profile, described the way rosbags stores it."""
     qos: Qos = bag_qos(reliable=profile.reliability == ReliabilityPolicy.RELIABLE,
-                       depth=int(profile.depth))
+                       depth=int(profile.depth),
+                       transient_local=profile.durability == DurabilityPolicy.TRANSIENT_LOCAL)
     return qos
 
 
@@ -127,9 +128,12 @@ class RecorderNode(Node):
         store = get_typestore(Stores.ROS2_JAZZY)
         out = []
         for topic, typ, cls in zip(p.topics, p.types, classes, strict=True):
-            tap = self._inbox.subscribe(cls, topic, qos)
+            # The delay records are transient-local: those published before the recorder
+            # matched the channel arrive too.
+            q = DELAYS_QOS if topic.lstrip('/') == DELAY_TOPIC else qos
+            tap = self._inbox.subscribe(cls, topic, q)
             conn = self.writer.add_connection(tap.topic, typ, typestore=store,
-                                              offered_qos_profiles=[_bag_qos(qos)])
+                                              offered_qos_profiles=[_bag_qos(q)])
             out.append((tap, conn))
         return out
 
