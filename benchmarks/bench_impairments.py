@@ -23,25 +23,25 @@ from teleop_core.config import TeleopConfig, load_config
 from teleop_core.impairments import staleness
 from teleop_core.sim import release_plan, simulate
 
-I = 'channel.impairment.'
+IMP = 'channel.impairment.'
 CASES: dict[str, dict[str, object]] = {
     'none': {},
-    '5 % loss': {I + 'loss.good': 0.05},
-    '10 ms jitter (uniform)': {I + 'jitter.bound': 0.01},
-    '5 % loss, 10 ms jitter': {I + 'loss.good': 0.05, I + 'jitter.bound': 0.01},
-    '5 % loss, 10 ms jitter, reorder': {I + 'loss.good': 0.05, I + 'jitter.bound': 0.01,
-                                        I + 'reorder': 1},
-    '10 ms jitter (normal, 5 ms), reorder': {I + 'jitter.bound': 0.01,
-                                             I + 'jitter.distribution': 'normal',
-                                             I + 'reorder': 1},
-    'bursts: 9 % loss, 10 samples': {I + 'loss.p_good_bad': 0.01, I + 'loss.p_bad_good': 0.1,
-                                     I + 'loss.bad': 1.0},
-    'outages: 9 % loss, 100 ms': {I + 'loss.p_good_bad': 0.001, I + 'loss.p_bad_good': 0.01,
-                                  I + 'loss.bad': 1.0},
-    'ramp 0.1 -> 0.2 s (5-15 s)': {I + 'profile.times': [5.0, 15.0],
-                                   I + 'profile.offsets': [0.0, 0.1]},
-    'ramp 0.1 -> 0.4 s (5-15 s)': {I + 'profile.times': [5.0, 15.0],
-                                   I + 'profile.offsets': [0.0, 0.3]},
+    '5 % loss': {IMP + 'loss.good': 0.05},
+    '10 ms jitter (uniform)': {IMP + 'jitter.bound': 0.01},
+    '5 % loss, 10 ms jitter': {IMP + 'loss.good': 0.05, IMP + 'jitter.bound': 0.01},
+    '5 % loss, 10 ms jitter, reorder': {IMP + 'loss.good': 0.05, IMP + 'jitter.bound': 0.01,
+                                        IMP + 'reorder': 1},
+    '10 ms jitter (normal, 5 ms), reorder': {IMP + 'jitter.bound': 0.01,
+                                             IMP + 'jitter.distribution': 'normal',
+                                             IMP + 'reorder': 1},
+    'bursts: 9 % loss, 10 samples': {IMP + 'loss.p_good_bad': 0.01, IMP + 'loss.p_bad_good': 0.1,
+                                     IMP + 'loss.bad': 1.0},
+    'outages: 9 % loss, 100 ms': {IMP + 'loss.p_good_bad': 0.001, IMP + 'loss.p_bad_good': 0.01,
+                                  IMP + 'loss.bad': 1.0},
+    'ramp 0.1 -> 0.2 s (5-15 s)': {IMP + 'profile.times': [5.0, 15.0],
+                                   IMP + 'profile.offsets': [0.0, 0.1]},
+    'ramp 0.1 -> 0.4 s (5-15 s)': {IMP + 'profile.times': [5.0, 15.0],
+                                   IMP + 'profile.offsets': [0.0, 0.3]},
 }
 
 
@@ -96,7 +96,7 @@ def main() -> None:
           'stale on arrival % |')
     print('|---|---|---|---|---|---|---|---|---|---|')
     for name, values in CASES.items():
-        print(row(name, base.with_overrides(**{I + 'seed': args.seed}, **values)), flush=True)
+        print(row(name, base.with_overrides(**{IMP + 'seed': args.seed}, **values)), flush=True)
 
 
 if __name__ == '__main__':

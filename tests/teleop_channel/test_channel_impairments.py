@@ -1,4 +1,4 @@
-"""The channel over DDS applies the seeded impairments exactly as the offline simulator plans them."""
+"""The channel over DDS applies the seeded impairments exactly as the offline run plans them."""
 
 from __future__ import annotations
 

@@ -28,13 +28,13 @@ from rosbags.typesys import Stores, get_typestore
 
 from teleop_core import crash_safe_bag
 from teleop_core.bag import bag_qos
-from teleop_core.topics import CUSTOM_START_NS, DELAY_TOPIC
+from teleop_core.topics import CUSTOM_START_NS
 from teleop_runtime.errors import NodeConfigError
 from teleop_runtime.inbox import Inbox, Tap
 from teleop_runtime.node_log import log
 from teleop_runtime.node_schema import RecorderParams
 from teleop_runtime.parameters import StartTime, declare_params
-from teleop_runtime.qos import DELAYS_QOS, make_qos
+from teleop_runtime.qos import make_qos
 from teleop_runtime.run_stats import CpuClock, write_stats
 from teleop_runtime.runner import NodeThread, RCLError, run_node
 
@@ -128,12 +128,13 @@ class RecorderNode(Node):
         store = get_typestore(Stores.ROS2_JAZZY)
         out = []
         for topic, typ, cls in zip(p.topics, p.types, classes, strict=True):
-            # The delay records are transient-local: those published before the recorder
-            # matched the channel arrive too.
-            q = DELAYS_QOS if topic.lstrip('/') == DELAY_TOPIC else qos
-            tap = self._inbox.subscribe(cls, topic, q)
+            # Volatile for the channel's transient-local delay records too: a transient-local
+            # reader here stalled the channel's deliveries for seconds (measured, Fast DDS of
+            # the PyPI wheels; docs/impairments.md). The records of run-time changes arrive
+            # live; the delays at start are in the bag's metadata.
+            tap = self._inbox.subscribe(cls, topic, qos)
             conn = self.writer.add_connection(tap.topic, typ, typestore=store,
-                                              offered_qos_profiles=[_bag_qos(q)])
+                                              offered_qos_profiles=[_bag_qos(qos)])
             out.append((tap, conn))
         return out
 
