@@ -31,6 +31,7 @@ from teleop_bringup.processes import NodeProcess
 from teleop_bringup.workspace import package_dirs
 from teleop_core.config import load_config
 from teleop_core.stepper import warm_kernels as _warm
+from teleop_runtime.runner import RT_PRIORITY_ENV
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIG = REPO / 'config' / 'teleop.yaml'
@@ -82,9 +83,16 @@ def node_argv(module: str, *params: str, config: Path | None = CONFIG) -> list[s
 
 
 @contextmanager
-def processes(procs: Sequence[Proc], domain_id: int) -> Iterator[Sequence[Proc]]:
-    """Start ``procs``; on exit kill whatever is still running (no orphans, ever)."""
+def processes(procs: Sequence[Proc], domain_id: int, *,
+              realtime: bool = False) -> Iterator[Sequence[Proc]]:
+    """Start ``procs``; on exit kill whatever is still running (no orphans, ever).
+
+    :param realtime: at the launcher's SCHED_RR level (:data:`RT_PRIORITY_ENV`), so that their
+        1 kHz paths keep up on a loaded host (without the privilege: normal scheduling).
+    """
     env = child_env(domain_id)
+    if realtime:
+        env[RT_PRIORITY_ENV] = '10'
     try:
         for p in procs:
             p.start(env)

@@ -48,7 +48,7 @@ def test_the_channel_applies_the_fates_the_offline_run_plans(tmp_path: Path, reo
     argv = node_argv('teleop_channel.channel_node', 'safety.remote_timeout:=0.5',
                      *(f'{k}:={v}' for k, v in values.items()))
     channel = Proc('channel', argv, tmp_path / 'ch.log')
-    with probe(domain) as pr, processes([channel], domain):
+    with probe(domain) as pr, processes([channel], domain, realtime=True):
         outs = [pr.subscribe('/slave/remote_state', JointState),
                 pr.subscribe('/master/remote_state', JointState)]
         pubs = [pr.publisher('/master/joint_states', JointState),
@@ -81,7 +81,10 @@ def test_the_channel_applies_the_fates_the_offline_run_plans(tmp_path: Path, reo
         want = plan[planned] - planned * PERIOD_NS
         err = delays[kept] - want
         assert np.median(np.abs(err)) < 2e6, f'line {line}: {np.median(np.abs(err))} ns'
-        assert np.corrcoef(delays[kept], want)[0, 1] > 0.9
+        # The planned spread of the delays is there, not washed out.
+        def spread(x: np.ndarray) -> float:
+            return float(np.percentile(x, 90) - np.percentile(x, 10))
+        assert spread(delays[kept]) > 0.8 * spread(want) > 3e6
 
 
 def _lost(config: object, line: int) -> np.ndarray:

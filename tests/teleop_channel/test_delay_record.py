@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +13,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
 from teleop_core.report import scan_bag
-from teleop_runtime.runner import RT_PRIORITY_ENV
-from tests.ros_harness import Probe, Proc, child_env, node_argv, probe
+from tests.ros_harness import Probe, Proc, node_argv, probe, processes
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -37,23 +34,6 @@ def _set_delay(pr: Probe, value: float) -> tuple[bool, str]:
         time.sleep(0.05)
     res = fut.result().results[0]  # type: ignore[union-attr]
     return bool(res.successful), str(res.reason)
-
-
-@contextmanager
-def _realtime(procs: Sequence[Proc], domain: int) -> Iterator[None]:
-    """Start ``procs`` at the launcher's SCHED_RR level; kill what is left on exit.
-
-    The 1 kHz paths then keep up on a loaded host (without the privilege: normal scheduling).
-    """
-    env = {**child_env(domain), RT_PRIORITY_ENV: '10'}
-    try:
-        for p in procs:
-            p.start(env)
-        yield
-    finally:
-        for p in procs:
-            if p.running():
-                p.kill(5.0)
 
 
 def test_a_delay_change_is_recorded_and_the_side_measures_against_it(
@@ -79,7 +59,7 @@ def test_a_delay_change_is_recorded_and_the_side_measures_against_it(
                                           '"teleop.backward_delay=0.1"]'), tmp_path / 'rec.log')
     channel = Proc('channel', node_argv('teleop_channel.channel_node', timeout, long),
                    tmp_path / 'ch.log')
-    with probe(domain) as pr, _realtime([recorder, channel, *sides], domain):
+    with probe(domain) as pr, processes([recorder, channel, *sides], domain, realtime=True):
         cs = pr.subscribe('/slave/controller_state', Float64MultiArray)
         pr.wait_for(lambda: len(cs.data) > 100, 60.0, 'the slave running')
         ok, reason = _set_delay(pr, 0.15)
