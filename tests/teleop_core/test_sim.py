@@ -100,3 +100,38 @@ def test_the_1khz_link_matches_the_continuous_reference(gains: str) -> None:
         held = simulate(config.with_overrides(**{'timing.reconstruction': 'zoh'}))
         assert _saturated_after(held, 1.0) > 0.0
         assert held.metrics.settling_time / ref.metrics.settling_time - 1.0 > 0.05
+
+
+_IMP = 'channel.impairment.'
+
+
+@pytest.mark.parametrize(('seed', 'distribution'), [(1, 'uniform'), (5, 'normal')])
+def test_the_loop_stays_synchronized_under_loss_and_jitter(config: TeleopConfig, seed: int,
+                                                           distribution: str) -> None:
+    """5 % loss, 10 ms jitter: settled before 4 s, then |e1| < 0.05 rad (docs/impairments.md).
+
+    The other side of the bound: with a delay drifting 0.3 s above the certified 0.1 s, |e1|
+    leaves the band after 4 s (whether it settles late depends on the reconstruction).
+    """
+    base = {'scenario.duration': 10.0}
+    lossy = simulate(config.with_overrides(**base, **{
+        _IMP + 'seed': seed, _IMP + 'loss.good': 0.05, _IMP + 'jitter.bound': 0.01,
+        _IMP + 'jitter.distribution': distribution}))
+    assert lossy.metrics.settling_time is not None
+    assert lossy.metrics.settling_time < 4.0
+    assert _max_abs_e1_after(lossy, 4.0) < 0.05
+    drift = simulate(config.with_overrides(**base, **{
+        _IMP + 'profile.times': [2.0, 4.0], _IMP + 'profile.offsets': [0.0, 0.3]}))
+    assert _max_abs_e1_after(drift, 4.0) > 0.05
+
+
+def test_the_seed_fixes_the_impaired_run(config: TeleopConfig) -> None:
+    """The same seed gives the same run; another seed, or none, another one."""
+    def run(**values: object) -> np.ndarray:
+        return simulate(config.with_overrides(**{'scenario.duration': 2.0}, **values)).master.q
+
+    lossy = {_IMP + 'loss.good': 0.05, _IMP + 'jitter.bound': 0.01}
+    first = run(**lossy, **{_IMP + 'seed': 3})
+    assert np.array_equal(first, run(**lossy, **{_IMP + 'seed': 3}))
+    assert not np.array_equal(first, run(**lossy, **{_IMP + 'seed': 4}))
+    assert not np.array_equal(first, run())

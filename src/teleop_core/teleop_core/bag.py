@@ -51,8 +51,11 @@ def _typestore() -> Any:
     return get_typestore(Stores.ROS2_JAZZY)
 
 
-def bag_qos(*, reliable: bool = True, depth: int = 1000) -> Any:
-    """A keep-last, volatile QoS profile as rosbags stores it in ``offered_qos_profiles``."""
+def bag_qos(*, reliable: bool = True, depth: int = 1000, transient_local: bool = False) -> Any:
+    """A keep-last QoS profile as rosbags stores it in ``offered_qos_profiles``.
+
+    Volatile unless ``transient_local`` (the channel's delay records).
+    """
     from rosbags.interfaces import (
         Qos,
         QosDurability,
@@ -64,7 +67,8 @@ def bag_qos(*, reliable: bool = True, depth: int = 1000) -> Any:
     never = QosTime(sec=9223372036, nsec=854775807)
     return Qos(history=QosHistory.KEEP_LAST, depth=depth,
                reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-               durability=QosDurability.VOLATILE, deadline=never, lifespan=never,
+               durability=(QosDurability.TRANSIENT_LOCAL if transient_local
+                           else QosDurability.VOLATILE), deadline=never, lifespan=never,
                liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=never,
                avoid_ros_namespace_conventions=False)
 
@@ -131,7 +135,10 @@ def write_sim_bag(result: SimResult, path: str | Path, *,
     out = new_bag_path(path)
     cfg = result.config
     build = _Msgs()
-    delays = {side: round(cfg.line_delay_to(side) * 1e9) for side in ('master', 'slave')}
+    from teleop_core.sim import release_plan
+
+    n_pub = len(result.master.data)
+    plans = {'slave': release_plan(cfg, 0, n_pub), 'master': release_plan(cfg, 1, n_pub)}
     end_ns = round(cfg.duration * 1e9)
     logs: dict[str, SideLog] = {'master': result.master, 'slave': result.slave}
     ctrl_every = max(1, round(cfg.publish_rate / CONTROLLER_STATE_RATE))
@@ -143,8 +150,10 @@ def write_sim_bag(result: SimResult, path: str | Path, *,
             ns = round(row[0] * 1e9)
             data = build.joint(side, ns, row)
             events.append((ns, 0, f'{side}/joint_states', data))
-            if ns + delays[other] <= end_ns:
-                events.append((ns + delays[other], 1, f'{other}/remote_state', data))
+            plan, delay_ns = plans[other]
+            due = int(plan[i]) if plan.size else ns + delay_ns  # -1: lost, or overtaken
+            if 0 <= due <= end_ns:
+                events.append((due, 1, f'{other}/remote_state', data))
             if i % ctrl_every == 0:
                 events.append((ns, 2, f'{side}/controller_state', build.controller(row)))
             if side == 'master' and i % force_every == 0:

@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from teleop_core.errors import ConfigError
+from teleop_core.impairments import Impairment, impairment_from_params
 from teleop_core.schema import GAIN_PRESETS, SCHEMA, ParamValue, spec_for
 
 __all__ = [
@@ -179,6 +180,8 @@ class TeleopConfig:
     safety: SafetyParams
     driver_latency: float
     """Actuation latency of the driver loop the certificate assumes, s (driver.latency)."""
+    impairment: Impairment
+    """Seeded jitter, loss, reordering, delay profile of the channel (``channel.impairment.*``)."""
     parameters: Mapping[str, ParamValue] = field(repr=False)
     """The flat, validated parameter values this configuration was built from."""
     source: str = '<memory>'
@@ -202,7 +205,11 @@ class TeleopConfig:
         return 1.0 / self.publish_rate if self.reconstruction == 'interpolate' else 0.0
 
     def line_delay_to(self, side: Side | str) -> float:
-        """Delay the channel gives the samples that ``side`` receives: T minus the lead, s."""
+        """Base delay of the channel line feeding ``side``: T minus the lead, s.
+
+        What the channel and the offline loop apply; the impairments' jitter and profile come on
+        top of it.
+        """
         return self.delay_to(side) - self.reconstruction_lead
 
     @property
@@ -479,7 +486,8 @@ def build_config(raw: Mapping[str, Any], *, source: str = '<memory>') -> TeleopC
         reconstruction_tau=f['timing.reconstruction_tau'], duration=f['scenario.duration'],
         anchor_mode=anchor_mode, gains=gains,
         operator=operator, min_decay_rate=f['lmi.min_decay_rate'], safety=_safety(p, f),
-        driver_latency=f['driver.latency'], parameters=p, source=source)
+        driver_latency=f['driver.latency'], impairment=impairment_from_params(p), parameters=p,
+        source=source)
 
 
 def _safety(p: Mapping[str, ParamValue], f: Mapping[str, float]) -> SafetyParams:

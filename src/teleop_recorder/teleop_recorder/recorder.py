@@ -21,7 +21,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.interfaces import Connection, Qos
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
@@ -44,7 +44,8 @@ __all__ = ['RecorderNode', 'main']
 def _bag_qos(profile: QoSProfile) -> Qos:
     """The subscription profile, described the way rosbags stores it."""
     qos: Qos = bag_qos(reliable=profile.reliability == ReliabilityPolicy.RELIABLE,
-                       depth=int(profile.depth))
+                       depth=int(profile.depth),
+                       transient_local=profile.durability == DurabilityPolicy.TRANSIENT_LOCAL)
     return qos
 
 
@@ -127,6 +128,10 @@ class RecorderNode(Node):
         store = get_typestore(Stores.ROS2_JAZZY)
         out = []
         for topic, typ, cls in zip(p.topics, p.types, classes, strict=True):
+            # Volatile for the channel's transient-local delay records too: a transient-local
+            # reader here stalled the channel's deliveries for seconds (measured, Fast DDS of
+            # the PyPI wheels; docs/impairments.md). The records of run-time changes arrive
+            # live; the delays at start are in the bag's metadata.
             tap = self._inbox.subscribe(cls, topic, qos)
             conn = self.writer.add_connection(tap.topic, typ, typestore=store,
                                               offered_qos_profiles=[_bag_qos(qos)])
