@@ -44,6 +44,7 @@ from teleop_bringup.dds_env import DEFAULT_TRANSPORT, TRANSPORTS, Discovery, dds
 from teleop_bringup.dds_profile import resolve_dds_profile
 from teleop_bringup.errors import NotCertifiedError
 from teleop_bringup.gate import certify_config, driver_command, run_custom_data
+from teleop_bringup.keystore import secure_plan
 from teleop_bringup.plan import PlanOptions, node_plan, param_args
 from teleop_bringup.sites import (
     DEFAULT_CHANNEL_AT,
@@ -60,7 +61,7 @@ from teleop_core.config import load_config
 _DEFAULT_CONFIG = str(Path(__file__).resolve().parent.parent / 'config' / 'teleop.yaml')
 _ARGS = ('config', 'gains', 'duration', 'arm', 'bag', 'force', 'startup', 'realtime_priority',
          'transport', 'dds_profile', 'site', 'channel_at', 'recorder_at', 'discovery', 'peers',
-         'start_time_ns')
+         'start_time_ns', 'keystore')
 _END_MARGIN = 1.0
 """s after the scenario end before the shutdown: the last samples reach the bag."""
 
@@ -79,12 +80,12 @@ def _nodes(context: Any) -> list[Any]:
     dds = dds_environment(arg['transport'], profile, os.environ, _discovery(arg))
     start = int(arg['start_time_ns']) if arg['start_time_ns'] else \
         time.time_ns() + round(float(arg['startup']) * 1e9)
-    plan = node_plan(PlanOptions(
+    plan, _ = secure_plan(node_plan(PlanOptions(
         bag=arg['bag'], custom_data=run_custom_data(config, arg['config'], gate, profile,
                                                     'ros2 launch'),
         arm=arg['arm'], gains=gains, duration=duration, start_time_ns=start,
         realtime_priority=int(arg['realtime_priority']), env=dds.values, site=arg['site'],
-        channel_at=arg['channel_at'], recorder_at=arg['recorder_at']))
+        channel_at=arg['channel_at'], recorder_at=arg['recorder_at'])), arg['keystore'])
     unset: list[Any] = [UnsetEnvironmentVariable(name) for name in dds.unset]
     # The parameter file, then the node's values as -p <node>:<key>:= arguments, all in
     # ros_arguments: rcl lets the later one win, and launch_ros puts its parameters (a dict is
@@ -149,6 +150,8 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('peers', default_value='',
                               description='subnet: HOST[,HOST] (ROS_STATIC_PEERS); server: '
                               'HOST:PORT of the discovery server'),
+        DeclareLaunchArgument('keystore', default_value='',
+                              description='SROS2 keystore (enclaves /teleop/<node>); empty: none'),
         DeclareLaunchArgument('start_time_ns', default_value='',
                               description="scenario start of the timed nodes, ns since the "
                               "epoch; '' = launch time + startup (give both sites the same)"),

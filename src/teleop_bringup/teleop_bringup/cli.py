@@ -75,6 +75,9 @@ def build_parser(show_diagnostics: bool = False) -> argparse.ArgumentParser:
                    help='start even when the delays are not certified (loud warning, recorded)')
     p.add_argument('--arm', choices=ARM_MODES, default='sim',
                    help="arm backend: built-in model, or 'driver' with one arm_sim per side")
+    p.add_argument('--keystore', metavar='DIR',
+                   help='SROS2 keystore: every node in its enclave /teleop/<node>, security '
+                        'enforced (needs a Fast DDS built with security; docs/security.md)')
     p.add_argument('--set', action='append', metavar='NAME=VALUE',
                    help='override a scenario parameter (repeatable)')
     p.add_argument('--domain-id', type=int, metavar='N',
@@ -216,6 +219,7 @@ def _checked_launch(args: argparse.Namespace) -> int:
     """:func:`_launch` with its errors turned into exit codes."""
     # Imported after parsing: a run loads rclpy, numba and cvxpy, --help loads none of them.
     from teleop_bringup.errors import NoMetricsError, NotCertifiedError, OutputExistsError
+    from teleop_bringup.keystore import KeystoreError
     from teleop_core.bag import BagError
     from teleop_core.errors import ConfigError
     from teleop_runtime.errors import DdsProfileError
@@ -225,7 +229,7 @@ def _checked_launch(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f'teleop-launch: configuration error: {_one_line(exc)}', file=sys.stderr)
         return EXIT_CONFIG
-    except (DdsProfileError, OutputExistsError) as exc:
+    except (DdsProfileError, OutputExistsError, KeystoreError) as exc:
         print(f'teleop-launch: {exc}', file=sys.stderr)
         return EXIT_CONFIG
     except NotCertifiedError as exc:

@@ -38,6 +38,7 @@ from teleop_bringup.gate import (
     forced_warning,
     run_custom_data,
 )
+from teleop_bringup.keystore import secure_plan
 from teleop_bringup.node_sections import check_node_sections
 from teleop_bringup.plan import PlannedNode, PlanOptions, node_plan, ros_args
 from teleop_bringup.processes import NodeProcess
@@ -161,7 +162,10 @@ def _check_duration(duration: float | None) -> None:
 
 
 def start(prep: Prepared) -> Started:
-    """Start every node process (idle until :func:`run` gives them the start time)."""
+    """Start every node process (idle until :func:`run` gives them the start time).
+
+    :raises KeystoreError: ``--keystore`` lacks an enclave of the run (nothing started).
+    """
     args = prep.args
     # Load the compiled kernels once here, so that every node finds them in the on-disk cache.
     warm_kernels(prep.config)
@@ -173,11 +177,12 @@ def start(prep: Prepared) -> Started:
     for note in dds.notes:
         print(f'teleop-launch: {note}', file=sys.stderr)
     print(f'DDS profile: {prep.profile or "none"} ({prep.profile_why})')
-    plan = launcher_plan(prep, run_dir, bag, dds)
+    plan, own_security = secure_plan(launcher_plan(prep, run_dir, bag, dds), args.keystore)
     procs = node_processes(plan, args.config, run_dir)
     base = launcher_environment(os.environ, domain, dds, package_dirs())
     if prep.site.discovery != 'localhost':
         _own_environment(dds)
+    os.environ.update(own_security)  # the launcher's probe joins the secured graph too
     server = _start_server(prep, run_dir, base)
     print(f'starting {len(procs)} nodes on ROS_DOMAIN_ID={domain} (logs in {run_dir})',
           flush=True)
