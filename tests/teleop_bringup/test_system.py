@@ -186,8 +186,12 @@ def test_remote_state_is_lossless_ordered_and_on_time(system: SystemRun, side: s
 
 
 def test_a_second_receiver_measures_the_configured_delay(system: SystemRun) -> None:
-    """The probe's own measurement of the delay on /slave/remote_state."""
-    rec, delay = system.remote, load_config(CONFIG).forward_delay
+    """The probe's own measurement of the delay on /slave/remote_state: the line's.
+
+    The channel delivers one sample period before the configured delay, which the receiver's
+    interpolation reads one period late.
+    """
+    rec, delay = system.remote, load_config(CONFIG).line_delay_to('slave')
     stamps = np.array([decode_joint_state(d)[0] for d in rec.data])
     assert np.all(np.diff(stamps) > 0), 'reordered or duplicated'
     measured = (np.array(rec.times) - stamps) * 1e-9

@@ -12,12 +12,15 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
 
+from teleop_core.config import load_config
 from teleop_core.report import scan_bag
-from tests.ros_harness import Probe, Proc, node_argv, probe, processes
+from tests.ros_harness import CONFIG, Probe, Proc, node_argv, probe, processes
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 MS = 1_000_000
+LEAD_MS = load_config(CONFIG).reconstruction_lead * 1e3
+"""The channel delivers this much before the delay (the receiver interpolates one period late)."""
 
 
 def _set_delay(pr: Probe, value: float) -> tuple[bool, str]:
@@ -71,7 +74,7 @@ def test_a_delay_change_is_recorded_and_the_side_measures_against_it(
     assert codes == [0, 0, 0, 0], [p.output()[-2000:] for p in (*sides, channel, recorder)]
     stats = json.loads((tmp_path / 'slave.json').read_text())['remote']
     (t_change, new_ms), = stats['delay_changes'][-1:]
-    assert new_ms == pytest.approx(150.0)
+    assert new_ms == pytest.approx(150.0 - LEAD_MS)  # the line's: the channel delivers early
     assert t_change < changed
     # Late entries: [stamp, error ms] of samples more than 1 ms off the delay in force.
     late_after = [s for s, _ in stats['late'] if s > t_change]
@@ -93,14 +96,15 @@ def _check_report_sides_of_the_change(bag: Path, t_change: int, side_late: int) 
     before, after = a[a[:, 0] < t_change - 10 * MS], a[a[:, 0] > t_change + 200 * MS]
     assert len(before) > 500
     assert len(after) > 500
-    assert abs(np.median(before[:, 1]) - 100 * MS) < 2 * MS
-    assert abs(np.median(after[:, 1]) - 150 * MS) < 2 * MS
+    lead = round(LEAD_MS * MS)
+    assert abs(np.median(before[:, 1]) - (100 * MS - lead)) < 1 * MS
+    assert abs(np.median(after[:, 1]) - (150 * MS - lead)) < 1 * MS
     report = scan_bag(bag)
     # Against the delay in force the samples after the change are on time (the host's stalls
     # aside); against the old one every one of them would be 50 ms late. Before it, the start
     # (both sides catching up with the clock) makes some late whatever the delay.
-    late_before = int(np.sum(np.abs(before[:, 1] - 100 * MS) > 1 * MS))
-    late_after_old = int(np.sum(np.abs(after[:, 1] - 100 * MS) > 1 * MS))
+    late_before = int(np.sum(np.abs(before[:, 1] - (100 * MS - lead)) > 1 * MS))
+    late_after_old = int(np.sum(np.abs(after[:, 1] - (100 * MS - lead)) > 1 * MS))
     assert late_after_old == len(after)
     assert report.late['slave'] < late_before + 0.05 * len(after) + 200  # 200 ms of transition
     assert side_late < 0.05 * len(after)

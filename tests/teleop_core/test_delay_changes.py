@@ -78,3 +78,16 @@ def test_without_configured_delays_the_start_record_gives_them() -> None:
     in_force.record(dict(DelayChange('backward', 0.05, 0.05, T0, 'start').values()))
     assert in_force.lateness_ns('master', T0, T0 + 50 * MS) == 0
     assert in_force.lateness_ns('slave', T0, T0 + 50 * MS) is None
+
+
+def test_a_record_carries_the_reconstruction_lead_and_the_line_delay() -> None:
+    """The delays are the configured ones; the line's are those less the lead, both ways."""
+    change = DelayChange('forward', 0.1, 0.15, T0, lead_s=0.001)
+    back = DelayChange.from_values(dict(change.values()))
+    assert back == change
+    assert (back.line_old_s, back.line_new_s) == (pytest.approx(0.099), pytest.approx(0.149))
+    values = dict(change.values())
+    del values['lead_s']  # a record written without one: no lead
+    assert DelayChange.from_values(values).line_new_s == 0.15
+    with pytest.raises(DelayChangeError, match='>= the lead'):
+        DelayChange.from_values({**dict(change.values()), 'lead_s': '0.2'})

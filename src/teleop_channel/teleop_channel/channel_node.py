@@ -136,8 +136,9 @@ class ChannelNode(Node):
         self._lines = (self.forward, self.backward)
         self._delays_pub = self.create_publisher(DiagnosticStatus, t.delays, DELAYS_QOS)
         for line in self._lines:
-            d = line.fifo.delay_ns / 1e9  # division: 0.15 s stays 0.15, not 0.15000000000000002
-            self._publish_delay(DelayChange(line.name, d, d, self._now(), 'start'))
+            d = config.delay_to(line.receiver)
+            self._publish_delay(DelayChange(line.name, d, d, self._now(), 'start',
+                                            lead_s=config.reconstruction_lead))
         self._fifos = [line.fifo for line in self._lines]
         self._specs = {n: SCHEMA[n] for n in DELAY_PARAMS}
         self.add_on_set_parameters_callback(self._validate)
@@ -276,11 +277,12 @@ class ChannelNode(Node):
             # The line's delay, as at start: from the one place that splits the delay.
             new_ns = round(self.config.line_delay_to(line.receiver) * 1e9)
             with self._cond:
-                old_ns, line.fifo.delay_ns = line.fifo.delay_ns, new_ns
+                line.fifo.delay_ns = new_ns
                 now = self._now()
                 self._cond.notify()
-            self._publish_delay(DelayChange(line.name, old_ns / 1e9, new_ns / 1e9, now,
-                                            certified=self._candidate_certified))
+            self._publish_delay(DelayChange(
+                line.name, old.delay_to(line.receiver), self.config.delay_to(line.receiver), now,
+                certified=self._candidate_certified, lead_s=self.config.reconstruction_lead))
             log(self).warning(
                 f'parameter update: {param.name} changed from {old.delay_to(line.receiver):g} s '
                 f'to {self.config.delay_to(line.receiver):g} s ({line.name} line, '

@@ -43,12 +43,27 @@ class DelayChange:
     reason: str = 'update'
     """'start': the delay the channel started with; 'update': a run-time change."""
     certified: bool = True
+    lead_s: float = 0.0
+    """How much earlier than the delay the line delivers (the receiver's reconstruction lead,
+    :attr:`teleop_core.config.TeleopConfig.reconstruction_lead`): the line's delay is the
+    delay less this."""
+
+    @property
+    def line_old_s(self) -> float:
+        """The line's delay before the change, s."""
+        return self.old_s - self.lead_s
+
+    @property
+    def line_new_s(self) -> float:
+        """The line's delay after the change, s: what a sample's arrival is measured against."""
+        return self.new_s - self.lead_s
 
     def values(self) -> list[tuple[str, str]]:
         """The key/values of the DiagnosticStatus that carries the change."""
         return [('line', self.line), ('old_delay_s', repr(self.old_s)),
                 ('new_delay_s', repr(self.new_s)), ('time_ns', str(self.time_ns)),
-                ('reason', self.reason), ('certified', str(self.certified).lower())]
+                ('reason', self.reason), ('certified', str(self.certified).lower()),
+                ('lead_s', repr(self.lead_s))]
 
     def message(self) -> str:
         """One line for the status message and the logs."""
@@ -75,12 +90,14 @@ class DelayChange:
                                    f'not one of {LINES} / {REASONS}')
         try:
             old, new, t = float(get('old_delay_s')), float(get('new_delay_s')), int(get('time_ns'))
+            lead = float(values.get('lead_s', '0'))  # absent: a record without a lead
         except ValueError as exc:
             raise DelayChangeError(f'delay change record of the {line} line: {exc}') from None
-        if not (0.0 <= old < float('inf') and 0.0 <= new < float('inf')):
+        if not (0.0 <= lead <= min(old, new) and new < float('inf') and old < float('inf')):
             raise DelayChangeError(f'delay change record of the {line} line: delays must be '
-                                   f'finite and >= 0, got {old!r} -> {new!r}')
-        return cls(line, old, new, t, reason, get('certified') == 'true')
+                                   f'finite and >= 0 and >= the lead {lead!r} >= 0, got '
+                                   f'{old!r} -> {new!r}')
+        return cls(line, old, new, t, reason, get('certified') == 'true', lead)
 
 
 class DelaySchedule:

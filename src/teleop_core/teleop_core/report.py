@@ -36,6 +36,7 @@ from teleop_core.topics import (
     CUSTOM_FORWARD_DELAY,
     CUSTOM_GAINS,
     CUSTOM_K,
+    CUSTOM_LEAD,
     CUSTOM_SOURCE,
     CUSTOM_START_NS,
     DELAY_TOPIC,
@@ -190,14 +191,16 @@ class BagReport:
 class DelaysInForce:
     """The delay in force on the line to each side over a run, from the bag.
 
-    :param custom: the bag's custom_data (the configured delays: the initial ones).
+    :param custom: the bag's custom_data (the configured delays: the initial ones, less the
+        reconstruction's lead: what the lines delivered).
     """
 
     def __init__(self, custom: dict[str, str]):
         self.lines: dict[str, DelaySchedule | None] = {}
+        lead = custom.get(CUSTOM_LEAD, '0')
         for side, key in (('slave', CUSTOM_FORWARD_DELAY), ('master', CUSTOM_BACKWARD_DELAY)):
             try:
-                self.lines[side] = DelaySchedule(round(float(custom[key]) * 1e9))
+                self.lines[side] = DelaySchedule(round((float(custom[key]) - float(lead)) * 1e9))
             except (KeyError, ValueError):
                 self.lines[side] = None  # known from the channel's start record, if any
         self.changes: list[dict[str, Any]] = []
@@ -210,7 +213,7 @@ class DelaysInForce:
         change = DelayChange.from_values(values)
         self.changes.append(change.__dict__)
         side = 'slave' if change.line == line_feeding('slave') else 'master'
-        new_ns = round(change.new_s * 1e9)
+        new_ns = round(change.line_new_s * 1e9)
         schedule = self.lines[side]
         if schedule is None:
             self.lines[side] = DelaySchedule(new_ns)

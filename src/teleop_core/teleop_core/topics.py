@@ -102,6 +102,8 @@ CUSTOM_K = 'teleop.k'
 CUSTOM_A = 'teleop.a'
 CUSTOM_FORWARD_DELAY = 'teleop.forward_delay'
 CUSTOM_BACKWARD_DELAY = 'teleop.backward_delay'
+CUSTOM_LEAD = 'teleop.reconstruction_lead'
+"""s the channel delivered before the delay (the receiver interpolates one period late)."""
 CUSTOM_IMPAIRMENT = 'teleop.impairment'
 """The channel's impairment settings and seed (JSON of ``Impairment.to_dict``)."""
 
@@ -119,6 +121,7 @@ def run_metadata(config: TeleopConfig, *, config_path: str, certified: str,
             CUSTOM_FORWARD_DELAY: f'{config.forward_delay:g}',
             CUSTOM_BACKWARD_DELAY: f'{config.backward_delay:g}',
             CUSTOM_DURATION: f'{config.duration:g}',
+            CUSTOM_LEAD: f'{config.reconstruction_lead:g}',
             CUSTOM_IMPAIRMENT: json.dumps(config.impairment.to_dict(), sort_keys=True)}
 
 

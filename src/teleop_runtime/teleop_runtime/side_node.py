@@ -205,12 +205,11 @@ class SideNode(Node):
             return
         if change.line != self._line:
             return
-        delay_ns = round(change.new_s * 1e9)
+        delay_ns = round(change.line_new_s * 1e9)
         self.link.set_delay(change.time_ns, delay_ns)
         self._link_limit_ns = delay_ns + round(self.config.safety.remote_timeout * 1e9)
         self.link_watch.limit_ns = self._link_limit_ns
-        # The record holds the line's delay, T less the reconstruction's lead; the view is T late.
-        self.stepper.set_remote_delay(change.new_s + self.config.reconstruction_lead)
+        self.stepper.set_remote_delay(change.new_s)  # the view is the new delay late
         log(self).info(f'delay in force: {change.message()} (staleness limit '
                        f'{self._link_limit_ns * 1e-6:g} ms)')
 
