@@ -11,6 +11,7 @@ import pytest
 
 from teleop_bringup.plan import PlanOptions, node_plan
 from teleop_bringup.security import (
+    FOLLOWER_NODE,
     LAUNCHER_PROBE,
     NodeAccess,
     enclave_of,
@@ -70,6 +71,21 @@ def test_the_side_topics_follow_the_arm_backend() -> None:
     assert 'master_arm' not in sim
 
 
+def test_the_launchers_of_two_sites_may_exchange_the_hand_over_only() -> None:
+    """Coordinator and follower: each publishes its half of the hand-over, subscribes the other."""
+    from teleop_bringup import site_link
+
+    profiles = {a.node: a for a in run_access('sim')['/teleop/launcher']}
+    coordinator, follower = profiles[site_link.COORDINATOR_NODE], profiles[site_link.FOLLOWER_NODE]
+    mine = {site_link.PING_TOPIC, site_link.START_TOPIC}
+    theirs = {site_link.HELLO_TOPIC, site_link.PONG_TOPIC, site_link.STATS_TOPIC}
+    assert set(coordinator.publish) == {'/parameter_events', *mine}
+    assert set(coordinator.subscribe) == theirs
+    assert set(follower.publish) == {'/parameter_events', *theirs}
+    assert set(follower.subscribe) == mine
+    assert coordinator.request == follower.request  # each sets the start on its site's nodes
+
+
 def test_unknown_arm_refused() -> None:
     with pytest.raises(ValueError, match="arm must be one of sim, driver, got 'both'"):
         run_access('both')
@@ -114,8 +130,11 @@ def test_a_running_system_uses_exactly_what_the_policy_allows(tmp_path: Path, ke
         time.sleep(1.0)
         seen = _graph(pr.node)
         assert launcher.wait(60.0) == 0, launcher.output()
-    nodes = {n for n in seen if n not in ('test_probe', LAUNCHER_PROBE)}
-    assert nodes == set(allowed) - {LAUNCHER_PROBE}
+    # The launchers' own nodes are checked by the profile test above: a one-host run has no
+    # follower, and its probe uses the hand-over topics only in a two-site run.
+    launchers = {LAUNCHER_PROBE, FOLLOWER_NODE}
+    nodes = {n for n in seen if n not in ('test_probe', *launchers)}
+    assert nodes == set(allowed) - launchers
     for node in nodes:
         for rule in ('publish', 'subscribe', 'reply'):
             assert seen[node][rule] == allowed[node].get(rule, set()), (node, rule)

@@ -40,6 +40,17 @@ PARAMETER_SERVICES = ('describe_parameters', 'get_parameter_types', 'get_paramet
 """The services every rclpy node with parameter services offers (Jazzy)."""
 
 LAUNCHER_PROBE = 'teleop_launch_probe'
+FOLLOWER_NODE = 'teleop_launch_follower'
+"""The node of the launcher of the site that does not coordinate a two-site run."""
+HELLO_TOPIC = '/teleop_launch/hello'
+PING_TOPIC = '/teleop_launch/clock_ping'
+PONG_TOPIC = '/teleop_launch/clock_pong'
+START_TOPIC = '/teleop_launch/start'
+STATS_TOPIC = '/teleop_launch/site_stats'
+COORDINATOR_PUBLISHES = (PING_TOPIC, START_TOPIC)
+"""The hand-over of a two-site run (:mod:`teleop_bringup.site_link`): the coordinator publishes
+these, and subscribes what the other site's launcher publishes."""
+FOLLOWER_PUBLISHES = (HELLO_TOPIC, PONG_TOPIC, STATS_TOPIC)
 """Graph name of the launcher's discovery node (``teleop_bringup.supervise``)."""
 
 # (role, arm) -> topic fields (published, subscribed by the node, taken by its inbox helper).
@@ -130,9 +141,13 @@ def run_access(arm: str) -> dict[str, list[NodeAccess]]:
     calls = tuple(f'/{node}/{s}' for node in sorted(nodes) for s in PARAMETER_SERVICES
                   if s != 'get_type_description')
     out = {enclave_of(name): access for name, access in nodes.items()}
-    out[enclave_of('launcher')] = [NodeAccess(
-        LAUNCHER_PROBE, ('/parameter_events',), (),
-        (f'/{LAUNCHER_PROBE}/get_type_description',), calls)]
+    # The probe of one host is also the coordinator of a two-site run; the other site's
+    # launcher runs the follower. Each sets the start time on its own site's nodes.
+    out[enclave_of('launcher')] = [
+        NodeAccess(name, ('/parameter_events', *sorted(ours)), tuple(sorted(theirs)),
+                   (f'/{name}/get_type_description',), calls)
+        for name, ours, theirs in ((LAUNCHER_PROBE, COORDINATOR_PUBLISHES, FOLLOWER_PUBLISHES),
+                                   (FOLLOWER_NODE, FOLLOWER_PUBLISHES, COORDINATOR_PUBLISHES))]
     return out
 
 

@@ -33,7 +33,15 @@ from rclpy.utilities import try_shutdown
 from std_msgs.msg import String
 
 from teleop_bringup.processes import NodeProcess
-from teleop_bringup.security import LAUNCHER_PROBE
+from teleop_bringup.security import (
+    FOLLOWER_NODE,
+    HELLO_TOPIC,
+    LAUNCHER_PROBE,
+    PING_TOPIC,
+    PONG_TOPIC,
+    START_TOPIC,
+    STATS_TOPIC,
+)
 from teleop_runtime.errors import LaunchError
 
 __all__ = ['COORDINATOR_NODE', 'FOLLOWER_NODE', 'HELLO_TOPIC', 'MAX_STATS_BYTES', 'PING_TOPIC',
@@ -41,12 +49,7 @@ __all__ = ['COORDINATOR_NODE', 'FOLLOWER_NODE', 'HELLO_TOPIC', 'MAX_STATS_BYTES'
 
 COORDINATOR_NODE = LAUNCHER_PROBE
 """The coordinator's node: the name of the one-host launcher's probe (same SROS2 profile)."""
-FOLLOWER_NODE = 'teleop_launch_follower'
-HELLO_TOPIC = '/teleop_launch/hello'
-PING_TOPIC = '/teleop_launch/clock_ping'
-PONG_TOPIC = '/teleop_launch/clock_pong'
-START_TOPIC = '/teleop_launch/start'
-STATS_TOPIC = '/teleop_launch/site_stats'
+# The node and topic names are the SROS2 policy's (teleop_bringup.security).
 MAX_STATS_BYTES = 1 << 20
 """Largest statistics message, bytes: the per-sample lists are cut to fit."""
 _LIST_CUT = 1000  # entries kept of a list that makes the statistics too long
