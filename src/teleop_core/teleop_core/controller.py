@@ -44,6 +44,8 @@ from teleop_core._jit import njit
 from teleop_core.config import ControllerParams, RbfParams
 from teleop_core.rbf import rbf_sqnorm
 from teleop_core.reconstruction import (
+    R_COUNT,
+    R_S1,
     R_SIZE,
     R_X1,
     ZOH,
@@ -64,11 +66,11 @@ __all__ = [
 ]
 
 # Side state vector: arm, estimates, the remote state the controller sees (S_QR .. S_QDR + 1, in
-# the reconstruction's channel order q0, q1, qd0, qd1), the acceleration estimate, the newest
-# stamp, the samples received, then the reconstruction's own state (R_SIZE values).
+# the reconstruction's channel order q0, q1, qd0, qd1), the acceleration estimate, then the
+# reconstruction's own state (R_SIZE values: the newest samples, their stamps, their count).
 S_Q, S_QD, S_THETA, S_D = 0, 2, 4, 5
-S_QR, S_QDR, S_QDDR, S_STAMP, S_COUNT = 6, 8, 10, 12, 13
-S_RECON = 14
+S_QR, S_QDR, S_QDDR = 6, 8, 10
+S_RECON = 12
 S_SIZE = S_RECON + R_SIZE
 # Controller outputs of the last step.
 # O_FAULT is 1 when the period was not finite (then the torque is 0), else 0.
@@ -193,8 +195,8 @@ def receive_remote(cp: np.ndarray, s: np.ndarray, stamp: float, q0: float, q1: f
     have moved. A difference that is not finite leaves the estimate as it was.
     """
     rs = s[S_RECON:S_RECON + R_SIZE]
-    if s[S_COUNT] > 0.0:
-        dts = stamp - s[S_STAMP]
+    if rs[R_COUNT] > 0.0:
+        dts = stamp - rs[R_S1]
         raw0 = (qd0 - rs[R_X1 + 2]) / dts if dts > 0.0 else 0.0
         raw1 = (qd1 - rs[R_X1 + 3]) / dts if dts > 0.0 else 0.0
         # A non-finite difference would stay in the filter state for ever: skip it instead.
@@ -206,8 +208,6 @@ def receive_remote(cp: np.ndarray, s: np.ndarray, stamp: float, q0: float, q1: f
     recon_push(rs, stamp, q0, q1, qd0, qd1)
     s[S_QR], s[S_QR + 1] = q0, q1
     s[S_QDR], s[S_QDR + 1] = qd0, qd1
-    s[S_STAMP] = stamp
-    s[S_COUNT] += 1.0
 
 
 @njit

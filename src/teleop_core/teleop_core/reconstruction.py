@@ -38,6 +38,8 @@ __all__ = [
     'FILTER2',
     'INTERPOLATE',
     'MODES',
+    'R_COUNT',
+    'R_S1',
     'R_SIZE',
     'R_X1',
     'ZOH',

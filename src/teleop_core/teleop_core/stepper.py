@@ -84,7 +84,6 @@ class SideStepper:
             config.controller, config.rbf, reconstruction=config.reconstruction,
             reconstruction_tau=config.reconstruction_tau,
             remote_delay=config.line_delay_to(self.side))
-        self._lead = config.reconstruction_lead
         self.h_ns = round(config.dt * 1e9)
         self.k = 0
         s = self.controller.state
@@ -146,7 +145,7 @@ class SideStepper:
 
         :raises ValueError: not finite, or shorter than the lead.
         """
-        self.controller.remote_delay = seconds - self._lead
+        self.controller.remote_delay = seconds - self.config.reconstruction_lead
 
     def receive(self, stamp_ns: int, q: object, qd: object) -> None:
         """Take a remote sample that has already been delayed by the channel.
