@@ -17,6 +17,7 @@ from teleop_lmi.errors import LmiInputError
 from teleop_lmi.linear_loop import linear_loop
 
 from ..teleop_core.cli.loaded_modules import heavy_modules_loaded_by
+from .conftest import assert_sound_certificate
 
 
 def _at(config: TeleopConfig, delay: float) -> TeleopConfig:
@@ -31,15 +32,9 @@ def test_certificate_contract(baseline: TeleopConfig) -> None:
     cert = certify(baseline)
     assert isinstance(cert, Certificate)
     assert cert.condition == 'sound'
-    assert cert.certified
-    assert cert.alpha_lmi is not None
-    assert cert.alpha_exact is not None
-    assert baseline.min_decay_rate <= cert.alpha_lmi <= cert.alpha_exact
-    assert cert.verified_max_eig is not None
-    assert cert.verified_max_eig < 0.0
+    assert_sound_certificate(cert, baseline.min_decay_rate)
     assert cert.solver_status == 'optimal'
     assert cert.message.startswith('CERTIFIED')
-    json.dumps(cert.to_dict())
 
 
 def test_certified_rate_is_reverified(baseline: TeleopConfig) -> None:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import pytest
 
 from teleop_core.config import TeleopConfig, load_config
@@ -14,7 +12,7 @@ from teleop_lmi.linear_loop import linear_loop
 from teleop_lmi.sampled_lmi import SampledDecayLmi
 from teleop_lmi.sampled_loop import DriverTiming, discrete_loop, sampled_decay_rate
 
-from .conftest import CONFIG
+from .conftest import CONFIG, assert_sound_certificate
 
 # (preset, rate, latency): stable and unstable sampled loops at the default delays.
 GRID = [('low', 1000.0, 0.0005), ('low', 1000.0, 0.001), ('baseline', 2000.0, 0.0),
@@ -41,15 +39,9 @@ def test_certified_driver_run(preset_config: TeleopConfig) -> None:
         assert not cert.certified
         assert cert.message.startswith('NOT CERTIFIED')
         return
-    assert cert.certified
-    assert cert.alpha_lmi is not None
-    assert cert.alpha_exact is not None
-    assert preset_config.min_decay_rate <= cert.alpha_lmi <= cert.alpha_exact
-    assert cert.verified_max_eig is not None
-    assert cert.verified_max_eig < 0.0
+    assert_sound_certificate(cert, preset_config.min_decay_rate)
     assert '1000 Hz' in cert.message
     assert '0.5 ms' in cert.message
-    json.dumps(cert.to_dict())
 
 
 def test_baseline_is_certified_at_a_faster_driver_and_refused_at_1khz(
