@@ -40,8 +40,10 @@ test: $(STAMP)
 	$(BIN)/mypy
 
 # What a maintainer runs often: no DDS processes, no slow scenarios or LMI sweeps; then ruff.
+# One pytest worker per CPU (pytest-xdist), each with one BLAS thread: two workers that each
+# start a BLAS thread per CPU contend, and the set takes 50 s instead of 36 s on two cores.
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q -m 'not ros and not slow'
+	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -q -n auto -m 'not ros and not slow'
 	$(BIN)/ruff check .
 
 lint: $(STAMP)

@@ -54,6 +54,7 @@ def test_uncertified_driver_combination_exits_1_with_the_verdict(
     assert steps.prepare(parse_args(args)).gate.certified  # sim mode: today's gate
 
 
+@pytest.mark.slow
 def test_arm_latency_counts_in_the_driver_gate(capsys: pytest.CaptureFixture[str]) -> None:
     """The simulated arm's extra command latency is added: low at 1 kHz fails with +0.5 ms."""
     config = load_config(CONFIG, gains='low')
@@ -63,6 +64,7 @@ def test_arm_latency_counts_in_the_driver_gate(capsys: pytest.CaptureFixture[str
     assert 'latency 1 ms' in gate.message
 
 
+@pytest.mark.slow
 def test_faster_driver_rate_certifies_baseline() -> None:
     """One source of truth for the driver's rate: timing.publish_rate (2 kHz divides 1/dt)."""
     config = load_config(CONFIG, overrides={'timing.publish_rate': 2000.0,

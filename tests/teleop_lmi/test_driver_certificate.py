@@ -15,8 +15,11 @@ from teleop_lmi.sampled_loop import DriverTiming, discrete_loop, sampled_decay_r
 from .conftest import CONFIG, assert_sound_certificate
 
 # (preset, rate, latency): stable and unstable sampled loops at the default delays.
-GRID = [('low', 1000.0, 0.0005), ('low', 1000.0, 0.001), ('baseline', 2000.0, 0.0),
-        ('baseline', 1000.0, 0.0), ('high', 4000.0, 0.0)]
+# One case in the fast set; the others (1-2.5 s each) in the full suite.
+GRID = [('low', 1000.0, 0.0005),
+        *(pytest.param(*case, marks=pytest.mark.slow) for case in (
+            ('low', 1000.0, 0.001), ('baseline', 2000.0, 0.0), ('baseline', 1000.0, 0.0),
+            ('high', 4000.0, 0.0)))]
 
 
 @pytest.mark.parametrize(('gains', 'rate', 'latency'), GRID)
@@ -44,6 +47,7 @@ def test_certified_driver_run(preset_config: TeleopConfig) -> None:
     assert '0.5 ms' in cert.message
 
 
+@pytest.mark.slow
 def test_baseline_is_certified_at_a_faster_driver_and_refused_at_1khz(
         baseline: TeleopConfig) -> None:
     """Both sides of the rate boundary: 2 kHz certified, 1 kHz refused with the exact rate."""

@@ -16,8 +16,11 @@ from teleop_lmi.sampled_loop import DriverTiming, decays_at, discrete_loop, samp
 from .lifted import lifted_rate
 
 # (T_m, T_s, rate, latency): whole and fractional periods of delay and latency, no delay.
-CASES = [(0.01, 0.012, 1000.0, 0.0), (0.0105, 0.01, 1000.0, 0.0015),
-         (0.0123, 0.0071, 1000.0, 0.0022), (0.0, 0.0, 1000.0, 0.0), (0.005, 0.0, 500.0, 0.003)]
+# The fractional cases cost about 1 s each and run in the full suite only.
+CASES = [(0.01, 0.012, 1000.0, 0.0), (0.0, 0.0, 1000.0, 0.0),
+         pytest.param(0.0105, 0.01, 1000.0, 0.0015, marks=pytest.mark.slow),
+         pytest.param(0.0123, 0.0071, 1000.0, 0.0022, marks=pytest.mark.slow),
+         pytest.param(0.005, 0.0, 500.0, 0.003, marks=pytest.mark.slow)]
 
 
 @pytest.mark.parametrize(('tm', 'ts', 'rate', 'latency'), CASES)
@@ -32,6 +35,7 @@ def test_root_count_gives_the_spectral_radius_of_the_written_out_loop(
     assert got == pytest.approx(ref, rel=2e-4, abs=2e-4)
 
 
+@pytest.mark.slow
 def test_rate_test_holds_just_below_and_fails_just_above(baseline: TeleopConfig) -> None:
     """decays_at is exact: both sides of the computed rate, for a stable and an unstable loop."""
     loop = linear_loop(baseline)
@@ -42,6 +46,7 @@ def test_rate_test_holds_just_below_and_fails_just_above(baseline: TeleopConfig)
         assert not decays_at(model, rate + 0.01 * max(1.0, abs(rate)))
 
 
+@pytest.mark.slow
 def test_fast_driver_approaches_the_continuous_loop(baseline: TeleopConfig) -> None:
     """At 8 kHz without latency the sampled rate is within 2 % of the continuous exact rate."""
     loop = linear_loop(baseline)
@@ -50,6 +55,7 @@ def test_fast_driver_approaches_the_continuous_loop(baseline: TeleopConfig) -> N
     assert sampled == pytest.approx(cont, rel=0.02)
 
 
+@pytest.mark.slow
 def test_latency_and_slow_sampling_destabilize(baseline: TeleopConfig) -> None:
     """Baseline holds at 2 kHz without latency, and is unstable at 1 kHz or with 0.5 ms."""
     loop = linear_loop(baseline)
