@@ -10,7 +10,8 @@ import rclpy
 from rclpy.context import Context
 from rclpy.utilities import try_shutdown
 
-from teleop_runtime.runner import NodeThread, RCLError
+from teleop_runtime.errors import ArmDivergedError
+from teleop_runtime.runner import EXIT_DIVERGED, EXIT_FAILED, NodeThread, RCLError
 
 pytestmark = pytest.mark.ros
 
@@ -46,6 +47,24 @@ def test_an_error_records_the_failure_and_shuts_the_context_down(
     assert "'worker'" in thread.failure
     assert not context.ok()
     assert isinstance(seen[0], ValueError)  # the traceback still reaches threading.excepthook
+    assert thread.exit_code == EXIT_FAILED
+
+
+def test_a_diverged_arm_is_one_line_and_exit_4(context: Context,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    """A simulated arm whose state stops being finite ends the node: its message, no traceback."""
+    seen = _quiet_excepthook(monkeypatch)
+
+    def diverge() -> None:
+        raise ArmDivergedError('master arm state diverged at t = 1.234 s')
+
+    thread = NodeThread(context, diverge, 'loop')
+    thread.start()
+    thread.join(5.0)
+    assert thread.failure == 'master arm state diverged at t = 1.234 s'
+    assert thread.exit_code == EXIT_DIVERGED == 4
+    assert not context.ok()
+    assert seen == []
 
 
 def test_a_finished_target_leaves_the_node_running(context: Context) -> None:

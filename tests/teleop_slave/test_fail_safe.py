@@ -164,25 +164,65 @@ def test_hostile_publisher_never_crashes_a_side_nor_gets_through(
 
 def test_a_driver_side_without_measurements_commands_zero_effort_and_holds(
         tmp_path: Path, kernels: None) -> None:
-    """Driver mode without a driver: zero effort every state_timeout, hold (WARN) on diagnostics."""
+    """Driver mode: zero effort while no driver speaks, hold law while it does, zero again.
+
+    The driver first never speaks, then publishes measurements (moving, so that the hold law's
+    damping torque is not zero), then falls silent: within ``safety.state_timeout`` (plus the
+    watch timer's half period) the side commands exactly zero effort again.
+    """
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-    domain = 65
+    domain, timeout = 65, 0.05
     slave = Proc('slave', node_argv('teleop_slave.slave', 'slave:arm:=driver',
-                                    'start_time_ns:=0', 'safety.state_timeout:=0.05'),
+                                    'start_time_ns:=0', f'safety.state_timeout:={timeout}'),
                  tmp_path / 'slave.log')
     with probe(domain) as pr, processes([slave], domain):
         cmd = pr.subscribe('/slave/effort_controller/commands', Float64MultiArray)
         diag = pr.subscribe('/diagnostics', DiagnosticArray)
         pr.wait_for(lambda: len(cmd.data) > 40 and len(diag.data) >= 2, 30.0,
                     'zero commands and diagnostics')
-        efforts = [list(deserialize_message(d, Float64MultiArray).data) for d in cmd.data]
+        efforts = [_effort(d) for d in cmd.data]
         assert all(e == [0.0, 0.0] for e in efforts)
         gaps = np.diff(np.array(cmd.times[5:40])) * 1e-9
-        assert np.median(gaps) <= 0.05
+        assert np.median(gaps) <= timeout
         status = deserialize_message(diag.data[-1], DiagnosticArray).status[0]
         values = {kv.key: kv.value for kv in status.values}
         assert status.level == DiagnosticStatus.WARN
         assert values.get('mode') == 'hold', values
+        driver = pr.publisher('/slave/joint_states', JointState)
+        pr.wait_for(lambda: driver.get_subscription_count() > 0, 10.0, 'the side subscribing')
+        n_silent = len(cmd.data)
+        last_ns = _speak_as_a_driver(driver, JointStateCodec(['slave_joint1', 'slave_joint2']))
+        pr.wait_for(lambda: len(cmd.data) > n_silent + 10
+                    and _effort(cmd.data[-1]) == [0.0, 0.0], 5.0, 'zero effort after the driver')
         code = slave.stop()
     assert code == 0, slave.output()
+    spoken = [(t, _effort(d)) for t, d in zip(cmd.times[n_silent:], cmd.data[n_silent:],
+                                              strict=True)]
+    # While the driver spoke: the hold law's damping on the measured velocity, bounded.
+    moving = [e for t, e in spoken if t <= last_ns and e != [0.0, 0.0]]
+    assert len(moving) > 10, spoken[:20]
+    assert max(abs(x) for e in moving for x in e) <= LIMIT
+    first_zero = next(t for t, e in spoken if t > last_ns and e == [0.0, 0.0])
+    silent_for = (first_zero - last_ns) * 1e-9
+    # The loop sleeps in steps of 1 ms and the timer runs every timeout / 2; a host stall of
+    # tens of ms can add to that, hence the margin.
+    assert silent_for < timeout * 1.5 + 0.1, silent_for
+    print(f'driver silent: zero effort {silent_for * 1e3:.1f} ms after the last measurement '
+          f'(state_timeout {timeout * 1e3:.0f} ms)')
+
+
+def _effort(data: bytes) -> list[float]:
+    return list(deserialize_message(data, Float64MultiArray).data)
+
+
+def _speak_as_a_driver(driver: object, codec: JointStateCodec) -> int:
+    """Publish 1 s of measurements at about 500 Hz, joints moving at 0.5 rad/s; last send time."""
+    t0 = time.time_ns()
+    sent = t0
+    while sent - t0 < 1_000_000_000:
+        sent = time.time_ns()
+        q = 0.5 * (sent - t0) * 1e-9
+        driver.publish(codec.encode(sent, q, q, 0.5, 0.5, 0.0, 0.0))  # type: ignore[attr-defined]
+        time.sleep(0.002)
+    return time.time_ns()
