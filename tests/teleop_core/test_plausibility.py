@@ -16,6 +16,7 @@ from teleop_core.plausibility import (
     check_state,
     local_state_gate,
     operator_force_gate,
+    remote_max_age,
     remote_state_gate,
 )
 
@@ -101,12 +102,25 @@ def test_remote_gate_age_is_the_delay_plus_the_timeout(config: TeleopConfig) -> 
     """A 2.1 s old sample after an outage is stale; one just within delay + timeout is not."""
     gate = remote_state_gate(config, Side.SLAVE)
     limit_ns = round((config.line_delay_to(Side.SLAVE) + config.safety.remote_timeout) * 1e9)
+    assert gate.max_age_ns == limit_ns
     now = 100_000 * MS
     assert gate.check_state(now - limit_ns - 1, now, [0.0, 0.0], [0.0, 0.0]) is Reason.STALE
     assert gate.check_state(now - 2100 * MS, now, [0.0, 0.0], [0.0, 0.0]) is Reason.STALE
+    assert gate.last_ns is None  # refused samples do not advance the stream
     assert gate.check_state(now - limit_ns, now, [0.0, 0.0], [0.0, 0.0]) is None
-    assert gate.accepted == 1
-    assert gate.refused == {Reason.STALE: 2}
+    assert gate.last_ns == now - limit_ns
+
+
+def test_a_delay_change_moves_the_age_limit(config: TeleopConfig) -> None:
+    """After a channel's delay change the stream is stale at the new delay plus the timeout."""
+    gate = remote_state_gate(config, Side.SLAVE)
+    gate.max_age = remote_max_age(config, 0.5)
+    limit_ns = round((0.5 + config.safety.remote_timeout) * 1e9)
+    now = 100_000 * MS
+    assert gate.check_state(now - limit_ns - 1, now, [0.0, 0.0], [0.0, 0.0]) is Reason.STALE
+    assert gate.check_state(now - limit_ns, now, [0.0, 0.0], [0.0, 0.0]) is None
+    with pytest.raises(ValueError, match='max_age'):
+        gate.max_age = -1.0
 
 
 def test_a_refused_future_sample_does_not_block_the_stream(config: TeleopConfig) -> None:
@@ -119,12 +133,12 @@ def test_a_refused_future_sample_does_not_block_the_stream(config: TeleopConfig)
     assert gate.check_state(now + 10_000 * MS, now, q, qd) is Reason.FUTURE
     now += MS
     assert gate.check_state(now - delay_ns, now, q, qd) is None
-    assert gate.check_state(now - delay_ns, now, q, qd) is Reason.NOT_MONOTONIC
+    assert gate.check_state(now - delay_ns, now, q, qd) is Reason.NOT_MONOTONIC  # a duplicate
+    assert gate.check_state(now - delay_ns - MS, now, q, qd) is Reason.NOT_MONOTONIC  # older
     assert gate.last_ns == now - delay_ns
-    assert (gate.accepted, gate.total_refused) == (2, 2)
 
 
-def test_gate_counts_every_reason(config: TeleopConfig) -> None:
+def test_gate_names_every_reason(config: TeleopConfig) -> None:
     gate = SampleGate(config.safety, max_age=1.0)
     now = 10_000 * MS
     cases = [
@@ -140,18 +154,18 @@ def test_gate_counts_every_reason(config: TeleopConfig) -> None:
     for stamp, q, qd, expected in cases:
         assert gate.check_state(stamp, now, q, qd) is expected
     # FORCE is an operator force's reason, GAIN an impedance command's (teleop_core.impedance).
-    assert dict(gate.refused) == dict.fromkeys(set(Reason) - {Reason.FORCE, Reason.GAIN}, 1)
-    assert gate.accepted == 1
+    assert {c[-1] for c in cases} == (set(Reason) - {Reason.FORCE, Reason.GAIN}) | {None}
 
 
 def test_force_gate(config: TeleopConfig) -> None:
     gate = operator_force_gate(config)
     now = 10_000 * MS
+    assert gate.max_age is None
     assert gate.check_force(now, now, [5.0, 0.0, 0.0]) is None
     assert gate.check_force(now + MS, now, [1e6, 0.0, 0.0]) is Reason.FORCE
     assert gate.check_force(now - 60_000 * MS, now, [5.0, 0.0]) is Reason.NOT_MONOTONIC
     assert gate.check_force(now + 100 * MS, now, [5.0, 0.0]) is Reason.FUTURE
-    assert gate.refused[Reason.FORCE] == 1
+    assert gate.check_force(now + MS, now, [5.0, 0.0]) is None  # no age limit, order kept
 
 
 def test_local_gate_age_is_the_state_timeout(config: TeleopConfig) -> None:

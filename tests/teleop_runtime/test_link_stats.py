@@ -29,12 +29,15 @@ def test_a_clean_stream_at_the_expected_delay() -> None:
 
 def test_gaps_count_as_lost_samples_and_old_stamps_as_reordered_or_duplicated() -> None:
     link = LinkStats(expected_delay_ns=0, period_ns=MS)
-    _arrive_all(link, [1 * MS, 2 * MS, 5 * MS, 4 * MS, 5 * MS, 6 * MS], 0)
+    _arrive_all(link, [1 * MS, 2 * MS, 5 * MS], 0)
+    link.out_of_order(4 * MS)  # 4 came after 5: refused at the gate, reordered
+    link.out_of_order(5 * MS)  # 5 again: a duplicate
+    _arrive_all(link, [6 * MS], 0)
     d = link.to_dict()
-    assert d['lost'] == 2  # 3 and 4 missing when 5 arrived (4 came later, reordered)
+    assert d['lost'] == 2  # 3 and 4 missing when 5 arrived
     assert d['reordered'] == 1
     assert d['duplicates'] == 1
-    assert d['received'] == 6
+    assert d['received'] == 4
 
 
 def test_samples_more_than_1_ms_off_are_listed_with_their_stamps() -> None:

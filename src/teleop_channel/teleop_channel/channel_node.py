@@ -56,6 +56,7 @@ from teleop_core.delay_changes import DelayChange
 from teleop_core.delay_fifo import DelayFifo, next_due, pop_due
 from teleop_core.errors import ConfigError
 from teleop_core.impairments import LINES, FateStream
+from teleop_core.plausibility import check_stamp, remote_max_age
 from teleop_core.schema import SCHEMA
 from teleop_runtime.cdr import header_stamp_ns
 from teleop_runtime.clock import ros_clock_ns
@@ -64,9 +65,9 @@ from teleop_runtime.node_log import log
 from teleop_runtime.node_schema import ChannelParams
 from teleop_runtime.parameters import declare_params, declare_scenario, validate_updates
 from teleop_runtime.qos import DELAYS_QOS, make_qos
+from teleop_runtime.refusals import Refusals
 from teleop_runtime.run_stats import CpuClock, write_stats
 from teleop_runtime.runner import NodeThread, run_node
-from teleop_runtime.sample_gate import Refusals, stamp_reason
 
 __all__ = ['DELAY_PARAMS', 'ChannelNode', 'delivery_pins', 'main']
 
@@ -115,7 +116,7 @@ class ChannelNode(Node):
         super().__init__('channel', **kwargs)  # type: ignore[arg-type]
         self.config = config = declare_scenario(self, writable=DELAY_PARAMS)
         self.params = p = declare_params(self, ChannelParams)
-        self._future_ns = round(config.safety.future_tolerance * 1e9)
+        self._future_s = config.safety.future_tolerance
         self._timeout_ns = round(config.safety.remote_timeout * 1e9)
         self._candidate: TeleopConfig | None = None
         self._candidate_certified = True
@@ -190,8 +191,10 @@ class ChannelNode(Node):
                 except ValueError as exc:
                     self._refuse(line, 'malformed', str(exc))
                     continue
-                reason = stamp_reason(stamp, arrival, self._future_ns,
-                                      line.fifo.delay_ns + self._timeout_ns)
+                # Stale: older than the line's delay plus the timeout, as at the receiver.
+                max_age = remote_max_age(self.config, line.fifo.delay_ns * 1e-9)
+                reason: str | None = check_stamp(stamp, arrival, max_age=max_age,
+                                                 future_tolerance=self._future_s)
                 if reason is None and len(line.fifo) >= self.params.queue_limit:
                     reason = 'queue_full'
                 if reason is not None:

@@ -16,7 +16,6 @@ inclusive: a value on the bound is accepted.
 from __future__ import annotations
 
 import math
-from collections import Counter
 from enum import StrEnum
 
 import numpy as np
@@ -31,6 +30,7 @@ __all__ = [
     'check_state',
     'local_state_gate',
     'operator_force_gate',
+    'remote_max_age',
     'remote_state_gate',
 ]
 
@@ -116,12 +116,18 @@ def check_stamp(stamp_ns: int, now_ns: int, *, future_tolerance: float,
     :param max_age: how old (s) the stamp may be; None: no age limit.
     :param last_ns: the stream's last accepted stamp; the new one must be strictly later.
     """
+    return _check_stamp_ns(stamp_ns, now_ns, round(future_tolerance * 1e9),
+                           None if max_age is None else round(max_age * 1e9), last_ns)
+
+
+def _check_stamp_ns(stamp_ns: int, now_ns: int, future_ns: int, max_age_ns: int | None,
+                    last_ns: int | None) -> Reason | None:
     if not math.isfinite(stamp_ns):
         return Reason.NON_FINITE
     ahead = stamp_ns - now_ns
-    if ahead > round(future_tolerance * 1e9):
+    if ahead > future_ns:
         return Reason.FUTURE
-    if max_age is not None and -ahead > round(max_age * 1e9):
+    if max_age_ns is not None and -ahead > max_age_ns:
         return Reason.STALE
     if last_ns is not None and stamp_ns <= last_ns:
         return Reason.NOT_MONOTONIC
@@ -129,52 +135,66 @@ def check_stamp(stamp_ns: int, now_ns: int, *, future_tolerance: float,
 
 
 class SampleGate:
-    """The plausibility check of one stream, with its last accepted stamp and counts per reason.
+    """The plausibility check of one stream: the bounds, the age limit and its last stamp.
+
+    Every side node keeps one per input (remote state, operator force, driver measurement);
+    counting and logging a refusal is the receiver's business. A duplicate (the stamp of the
+    last accepted sample again) is refused as ``not_monotonic``: pushed into the receiver's
+    interpolation it would collapse the line between the last two samples for one period.
 
     :param safety: the bounds (``TeleopConfig.safety``).
-    :param max_age: age limit of a sample (s) or None; see the factories below.
+    :param max_age: age limit of a sample (s) or None; see the factories below. It may be
+        changed while the stream runs (a channel's delay change), see :attr:`max_age`.
     """
 
     def __init__(self, safety: SafetyParams, *, max_age: float | None = None):
-        if max_age is not None and not (math.isfinite(max_age) and max_age >= 0.0):
-            raise ValueError(f'max_age must be a finite number >= 0 or None, got {max_age!r}')
         self.safety = safety
+        self._future_ns = round(safety.future_tolerance * 1e9)
         self.max_age = max_age
         self.last_ns: int | None = None
-        self.accepted = 0
-        self.refused: Counter[Reason] = Counter()
+
+    @property
+    def max_age(self) -> float | None:
+        """The age limit (s), None for none."""
+        return self._max_age
+
+    @max_age.setter
+    def max_age(self, value: float | None) -> None:
+        if value is not None and not (math.isfinite(value) and value >= 0.0):
+            raise ValueError(f'max_age must be a finite number >= 0 or None, got {value!r}')
+        self._max_age = value
+        self.max_age_ns = None if value is None else round(value * 1e9)
 
     def _stamp(self, stamp_ns: int, now_ns: int) -> Reason | None:
-        return check_stamp(stamp_ns, now_ns, future_tolerance=self.safety.future_tolerance,
-                           max_age=self.max_age, last_ns=self.last_ns)
+        return _check_stamp_ns(stamp_ns, now_ns, self._future_ns, self.max_age_ns, self.last_ns)
 
-    def _count(self, stamp_ns: int, reason: Reason | None) -> Reason | None:
+    def _accept(self, stamp_ns: int, reason: Reason | None) -> Reason | None:
         if reason is None:
-            self.accepted += 1
             self.last_ns = int(stamp_ns)
-        else:
-            self.refused[reason] += 1
         return reason
 
     def check_state(self, stamp_ns: int, now_ns: int, q: object, qd: object) -> Reason | None:
-        """Check and count one joint-state sample; None: accepted (the stream's stamp advances)."""
+        """Check one joint-state sample; None: accepted (the stream's stamp advances)."""
         reason = check_state(self.safety, q, qd)
         if reason in (None, Reason.POSITION, Reason.VELOCITY):
             # A malformed sample is named as such before its stamp is looked at.
             reason = self._stamp(stamp_ns, now_ns) or reason
-        return self._count(stamp_ns, reason)
+        return self._accept(stamp_ns, reason)
 
     def check_force(self, stamp_ns: int, now_ns: int, force: object) -> Reason | None:
-        """Check and count one operator-force sample; None: accepted."""
+        """Check one operator-force sample; None: accepted."""
         reason = check_force(self.safety, force)
         if reason in (None, Reason.FORCE):
             reason = self._stamp(stamp_ns, now_ns) or reason
-        return self._count(stamp_ns, reason)
+        return self._accept(stamp_ns, reason)
 
-    @property
-    def total_refused(self) -> int:
-        """Samples refused so far, all reasons."""
-        return sum(self.refused.values())
+
+def remote_max_age(config: TeleopConfig, line_delay: float) -> float:
+    """Age limit of a remote sample on a line of ``line_delay`` s: plus ``safety.remote_timeout``.
+
+    A side holds once its newest remote sample is that old, and drops an arriving one as stale.
+    """
+    return line_delay + config.safety.remote_timeout
 
 
 def remote_state_gate(config: TeleopConfig, side: Side | str) -> SampleGate:
@@ -183,8 +203,7 @@ def remote_state_gate(config: TeleopConfig, side: Side | str) -> SampleGate:
     A sample is stale when older than the configured delay to ``side`` plus
     ``safety.remote_timeout``.
     """
-    return SampleGate(config.safety,
-                      max_age=config.line_delay_to(side) + config.safety.remote_timeout)
+    return SampleGate(config.safety, max_age=remote_max_age(config, config.line_delay_to(side)))
 
 
 def local_state_gate(config: TeleopConfig) -> SampleGate:

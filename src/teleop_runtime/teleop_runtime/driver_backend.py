@@ -25,10 +25,10 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from teleop_core.controller import O_TAU
 from teleop_core.impedance import COMMAND_FIELDS, COMMAND_SIZE, command_from_controller
+from teleop_core.plausibility import local_state_gate
 from teleop_runtime.cdr import decode_joint_state
 from teleop_runtime.qos import newest_only
 from teleop_runtime.runner import NodeThread
-from teleop_runtime.sample_gate import stamp_reason, state_reason
 from teleop_runtime.side_mode import Mode
 
 if TYPE_CHECKING:
@@ -63,7 +63,7 @@ class DriverBackend:
         self._impedance_commands = 0
         self._max_prediction = 0
         self._state_timeout_ns = round(node.config.safety.state_timeout * 1e9)
-        self._future_ns = round(node.config.safety.future_tolerance * 1e9)
+        self._gate = local_state_gate(node.config)
         self._last_measured: int | None = None
         self._zero_commands = 0
         self.threads: list[NodeThread] = []
@@ -110,8 +110,7 @@ class DriverBackend:
         except ValueError as exc:
             node.refuse('joint_states', 'malformed', str(exc))
             return
-        reason = (state_reason(node.config.safety, q_raw, qd_raw)
-                  or stamp_reason(stamp, now, self._future_ns, self._state_timeout_ns))
+        reason = self._gate.check_state(stamp, now, q_raw, qd_raw)
         if reason is not None:
             node.refuse('joint_states', reason, f'stamp {stamp} ns, q {q_raw}, qd {qd_raw}')
             return

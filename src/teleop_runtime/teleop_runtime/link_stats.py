@@ -39,19 +39,29 @@ class LinkStats:
         self.expected_ns = self.delays.at(2**62)
 
     def arrive(self, stamp: int, now: int) -> None:
-        """Account one sample stamped ``stamp`` arriving at ``now``."""
+        """Account one accepted sample stamped ``stamp`` arriving at ``now``.
+
+        Accepted stamps increase (the side's gate refuses the others, see
+        :meth:`out_of_order`); the periods skipped since the previous one are lost.
+        """
         if self.count < self._err.size:
             self._err[self.count] = now - stamp - self.delays.at(now)
             self._stamp[self.count] = stamp
         self.count += 1
         if self._last >= 0:
-            if stamp < self._last:
-                self.reordered += 1
-            elif stamp == self._last:
-                self.duplicates += 1
-            else:
-                self.lost += max(0, round((stamp - self._last) / self.period_ns) - 1)
+            self.lost += max(0, round((stamp - self._last) / self.period_ns) - 1)
         self._last = max(self._last, stamp)
+
+    def out_of_order(self, stamp: int) -> None:
+        """Account a sample refused for a stamp not later than the newest accepted one.
+
+        The newest stamp again is a duplicate, an older one a reordered sample; the gap it
+        left was counted lost when the newer sample arrived.
+        """
+        if stamp == self._last:
+            self.duplicates += 1
+        else:
+            self.reordered += 1
 
     def to_dict(self) -> dict[str, object]:
         """Return the counts and the delay error (measured - configured) in ms.

@@ -31,6 +31,12 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from teleop_core.config import Side
 from teleop_core.controller import O_E, O_R, O_SAT, O_SIG2, O_TAU
 from teleop_core.delay_changes import DelayChange, DelayChangeError, line_feeding
+from teleop_core.plausibility import (
+    Reason,
+    operator_force_gate,
+    remote_max_age,
+    remote_state_gate,
+)
 from teleop_core.stepper import SideStepper, warm_kernels
 from teleop_core.topics import CONTROLLER_STATE_FIELDS, DIAGNOSTICS_TOPIC
 from teleop_runtime.cdr import decode_joint_state
@@ -44,9 +50,9 @@ from teleop_runtime.node_log import log
 from teleop_runtime.node_schema import SideParams
 from teleop_runtime.parameters import StartTime, declare_params, declare_scenario
 from teleop_runtime.qos import DELAYS_QOS, make_qos
+from teleop_runtime.refusals import Refusals
 from teleop_runtime.run_stats import CpuClock, RateStats, write_stats
 from teleop_runtime.runner import NodeThread, RMWError, run_node
-from teleop_runtime.sample_gate import Refusals, force_reason, stamp_reason, state_reason
 from teleop_runtime.side_mode import Mode, ModeSupervisor, Watchdog
 from teleop_runtime.sim_backend import SimBackend
 
@@ -94,7 +100,7 @@ class SideNode(Node):
         """Samples published: joint_states (sim) or commands (driver)."""
         delay_ns = round(self.config.line_delay_to(side) * 1e9)  # what the channel gives
         self.link = LinkStats(delay_ns, self.config.publish_every * self.stepper.h_ns)
-        self._init_safety(delay_ns)
+        self._init_safety(side)
         topics = self.params.topics
         self._cs_every = max(1, round(self.config.publish_rate
                                       / self.params.controller_state_rate))
@@ -118,20 +124,26 @@ class SideNode(Node):
         self._log_start()
         self.backend.start()
 
-    def _init_safety(self, delay_ns: int) -> None:
+    def _init_safety(self, side: Side) -> None:
         """The entry checks, the mode supervisor and the link watchdog (``safety.*``)."""
         safety = self.config.safety
         self.refusals = Refusals()
-        self._future_ns = round(safety.future_tolerance * 1e9)
         # A remote sample older than the delay plus the timeout is stale on arrival; the side
         # holds once its newest remote sample is that old (scenario time of the stamps).
-        self._link_limit_ns = delay_ns + round(safety.remote_timeout * 1e9)
+        self._remote_gate = remote_state_gate(self.config, side)
+        self._force_gate = operator_force_gate(self.config)
         self.link_watch = Watchdog(self._link_limit_ns)
         self.supervisor = ModeSupervisor(safety, self.config.controller.torque_limit)
         self.guarded = GuardedStepper(self.stepper, self.supervisor, self.link_watch,
                                       self.mode_changed)
-        self._newest_remote = -1
         self._reported_refusals = 0
+
+    @property
+    def _link_limit_ns(self) -> int:
+        """Age limit of a remote sample (ns): the line's delay plus ``safety.remote_timeout``."""
+        limit = self._remote_gate.max_age_ns
+        assert limit is not None  # a remote gate always has one
+        return limit
 
     def _log_start(self) -> None:
         c, start = self.config, self.start_time
@@ -182,15 +194,14 @@ class SideNode(Node):
             self.link.refused += 1
             self.refuse('remote_state', 'malformed', str(exc))
             return
-        reason = (state_reason(self.config.safety, q, qd)
-                  or stamp_reason(stamp, arrival, self._future_ns, self._link_limit_ns)
-                  or ('not_monotonic' if stamp < self._newest_remote else None))
+        reason = self._remote_gate.check_state(stamp, arrival, q, qd)
+        if reason is Reason.NOT_MONOTONIC:
+            self.link.out_of_order(stamp)
         if reason is not None:
             self.link.refused += 1
             self.refuse('remote_state', reason, f'stamp {stamp} ns (arrived {arrival} ns), '
                         f'q {q}, qd {qd}')
             return
-        self._newest_remote = stamp
         self.stepper.receive(stamp - self.start_time.ns, q, qd)
         self.link.arrive(stamp, arrival)
         self.link_watch.feed(stamp - self.start_time.ns)
@@ -207,7 +218,7 @@ class SideNode(Node):
             return
         delay_ns = round(change.line_new_s * 1e9)
         self.link.set_delay(change.time_ns, delay_ns)
-        self._link_limit_ns = delay_ns + round(self.config.safety.remote_timeout * 1e9)
+        self._remote_gate.max_age = remote_max_age(self.config, change.line_new_s)
         self.link_watch.limit_ns = self._link_limit_ns
         self.stepper.set_remote_delay(change.new_s)  # the view is the new delay late
         log(self).info(f'delay in force: {change.message()} (staleness limit '
@@ -221,9 +232,9 @@ class SideNode(Node):
             return
         f = msg.wrench.force
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        # No age limit: an operator force is held until the next one, whenever it was sent.
-        reason = (force_reason(self.config.safety, f.x, f.y)
-                  or stamp_reason(stamp, arrival, self._future_ns, None))
+        # No age limit: an operator force is held until the next one, whenever it was sent;
+        # its stamps must advance.
+        reason = self._force_gate.check_force(stamp, arrival, (f.x, f.y))
         if reason is not None:
             self.refuse('operator_force', reason, f'force ({f.x:g}, {f.y:g}) N, stamp {stamp}')
             return
