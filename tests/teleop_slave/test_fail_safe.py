@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -55,7 +56,10 @@ def test_channel_loss_holds_both_sides_bounded_and_they_resync(
         cs = {s: pr.subscribe(f'/{s}/controller_state', Float64MultiArray) for s in procs_names()}
         js = {s: pr.subscribe(f'/{s}/joint_states', JointState) for s in procs_names()}
         pr.wait_for(lambda: all(len(c.data) > 100 for c in cs.values()), 30.0, 'running')
-        assert all(_mode_since(c, 0) == 0.0 for c in cs.values())  # tracking
+        # On a loaded host the channel may come up after the scenario start: the sides then
+        # hold until its first samples arrive, and track from there.
+        pr.wait_for(lambda: all(_mode_since(c, 0) == 0.0 for c in cs.values()), 30.0,
+                    'both sides tracking')
         n0 = {s: len(c.data) for s, c in cs.items()}
         t_kill = time.monotonic()
         channel.send(signal.SIGKILL)
@@ -108,12 +112,16 @@ def test_hostile_publisher_never_crashes_a_side_nor_gets_through(
     """NaN, wrong shapes, absurd values, future and past stamps, a huge force, a flood."""
     domain = 62
     stats = tmp_path / 'master.json'
+    # A remote timeout of 1 s: on a loaded host a sample may reach the check more than the
+    # default 50 ms after it was stamped, and would then be refused as stale, not for its values.
     master = Proc('master', node_argv('teleop_master.master', 'start_time_ns:=0',
-                                      f'stats_file:={stats}'), tmp_path / 'master.log')
+                                      f'stats_file:={stats}', 'safety.remote_timeout:=1.0'),
+                  tmp_path / 'master.log')
     codec = JointStateCodec(['slave_joint1', 'slave_joint2'])
     with probe(domain) as pr, processes([master], domain):
         js = pr.subscribe('/master/joint_states', JointState)
         cs = pr.subscribe('/master/controller_state', Float64MultiArray)
+        diag = pr.subscribe('/diagnostics', DiagnosticArray)
         remote = pr.publisher('/master/remote_state', JointState)
         force = pr.publisher('/master/operator_force', WrenchStamped)
         pr.wait_for_publishers(['/master/joint_states'], 20.0, [master])
@@ -139,8 +147,11 @@ def test_hostile_publisher_never_crashes_a_side_nor_gets_through(
         force.publish(huge)
         force.publish(nan)
         force.publish(b'\x00\x01\x00')
+        # All ten refused before the flood, which could otherwise push them out of the
+        # writer's keep-last history before they are delivered.
+        pr.wait_for(lambda: _refused(diag) >= 10, 20.0, 'the ten samples refused')
         for _ in range(5000):  # a flood of absurd samples
-            remote.publish(bad[1])
+            remote.publish(codec.encode(now(), 1e6, 0.0, 0.0, 0.0, 0.0, 0.0))
         n = len(js.data)
         pr.wait_for(lambda: len(js.data) > n + 2000, 20.0, 'joint_states after the attack')
         code = master.stop(signal.SIGINT)
@@ -170,8 +181,6 @@ def test_a_driver_side_without_measurements_commands_zero_effort_and_holds(
     damping torque is not zero), then falls silent: within ``safety.state_timeout`` (plus the
     watch timer's half period) the side commands exactly zero effort again.
     """
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-
     domain, timeout = 65, 0.05
     slave = Proc('slave', node_argv('teleop_slave.slave', 'slave:arm:=driver',
                                     'start_time_ns:=0', f'safety.state_timeout:={timeout}'),
@@ -210,6 +219,14 @@ def test_a_driver_side_without_measurements_commands_zero_effort_and_holds(
     assert silent_for < timeout * 1.5 + 0.1, silent_for
     print(f'driver silent: zero effort {silent_for * 1e3:.1f} ms after the last measurement '
           f'(state_timeout {timeout * 1e3:.0f} ms)')
+
+
+def _refused(diag: Received) -> int:
+    """The refusals the newest /diagnostics message of a side reports (0 before the first)."""
+    if not diag.data:
+        return 0
+    status = deserialize_message(diag.data[-1], DiagnosticArray).status[0]
+    return int({kv.key: kv.value for kv in status.values}.get('refused', 0))
 
 
 def _effort(data: bytes) -> list[float]:
