@@ -80,3 +80,15 @@ def test_help_loads_no_ros_and_no_numerics() -> None:
     out = subprocess.run([sys.executable, '-c', code], check=True, capture_output=True,
                          text=True, timeout=60).stdout
     assert out.strip().splitlines()[-1] == '[]', out
+
+
+@pytest.mark.parametrize('argv', [['--set', 'timing.publish_rate=0'], ['--gains', 'low',
+                                                                         '--duration', '-1']])
+def test_a_refused_configuration_loads_neither_solvers_nor_kernels(argv: list[str]) -> None:
+    """Exit 2 before the LMI gate: cvxpy, scipy and numba are never imported (2 s here)."""
+    from ..teleop_core.cli.loaded_modules import heavy_modules_loaded_by
+
+    code, heavy = heavy_modules_loaded_by('teleop_bringup.launcher',
+                                          ['--config', 'config/teleop.yaml', *argv])
+    assert code == 2
+    assert heavy == set()

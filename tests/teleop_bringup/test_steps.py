@@ -100,7 +100,7 @@ def test_start_gives_every_node_its_domain_packages_and_priority(
     envs: dict[str, dict[str, str]] = {}
     monkeypatch.setattr(NodeProcess, 'start', lambda self, env: envs.setdefault(self.name, env))
     monkeypatch.setattr(NodeProcess, 'pid', 1234)
-    monkeypatch.setattr(steps, 'warm_kernels', lambda config: None)
+    monkeypatch.setattr('teleop_core.stepper.warm_kernels', lambda config: None)
     monkeypatch.delenv(RANGE_ENV, raising=False)
     # low: the preset the driver certificate passes at the default 1 kHz driver
     prep = steps.prepare(parse_args(['--config', str(CONFIG), '--domain-id', '17',

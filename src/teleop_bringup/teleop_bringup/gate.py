@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import teleop_lmi
 from teleop_core.config import TeleopConfig, load_sections
 from teleop_core.schema import SIDES
 from teleop_core.topics import (
@@ -19,7 +20,6 @@ from teleop_core.topics import (
     CUSTOM_WARNING,
     run_metadata,
 )
-from teleop_lmi import certify, certify_driver
 
 __all__ = ['Gate', 'certify_config', 'driver_command', 'forced_warning', 'run_custom_data']
 
@@ -49,10 +49,12 @@ def certify_config(config: TeleopConfig, arm: str = 'sim', arm_latency: float = 
     :raises ConfigError: the configuration has no equilibrium to certify (EquilibriumError),
         or ``arm_latency`` is negative or not finite (LmiInputError).
     """
+    # teleop_lmi loads the solvers (over a second) at the first use of a name, here: a
+    # launcher refusing a bad value or printing --help never pays for them.
     if arm == 'driver' and driver_command == 'effort':
-        cert = certify_driver(config, latency_s=config.driver_latency + arm_latency)
+        cert = teleop_lmi.certify_driver(config, latency_s=config.driver_latency + arm_latency)
         return Gate(bool(cert.certified), str(cert.message))
-    cert = certify(config, condition='sound')
+    cert = teleop_lmi.certify(config, condition='sound')
     note = (' (impedance command: the continuous certificate, the sampled model covers the '
             'effort command only)' if arm == 'driver' else '')
     return Gate(bool(cert.certified), str(cert.message) + note)

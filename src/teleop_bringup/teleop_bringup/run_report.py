@@ -14,7 +14,6 @@ from teleop_bringup.errors import NoMetricsError
 from teleop_core.config import Side, TeleopConfig
 from teleop_core.metrics import GainMetrics
 from teleop_core.report import scan_bag
-from teleop_core.sim import simulate
 from teleop_core.stalls import StallMonitor, classify_late
 
 __all__ = ['RUN_REPORT', 'bag_metrics', 'compare_offline', 'host_stalls', 'node_stats',
@@ -115,6 +114,8 @@ def print_metrics(metrics: GainMetrics) -> None:
 
 def compare_offline(config: TeleopConfig, metrics: GainMetrics) -> dict[str, Any]:
     """Run the offline simulator on the same scenario; print and return the comparison."""
+    from teleop_core.sim import simulate  # the compiled loop (numba): only for --compare
+
     offline = simulate(config).metrics
     rel = abs(metrics.mean_abs_e1 - offline.mean_abs_e1) / offline.mean_abs_e1
     print(f'offline teleop-sim mean |e1| {offline.mean_abs_e1:.5f} rad, distributed '

@@ -60,7 +60,6 @@ from teleop_core.config import TeleopConfig, load_config, parse_override
 from teleop_core.crash_safe_bag import repair_bag
 from teleop_core.errors import ConfigError
 from teleop_core.stalls import StallMonitor
-from teleop_core.stepper import warm_kernels
 
 __all__ = ['Prepared', 'Started', 'clean_up', 'failed_nodes', 'launcher_plan', 'node_processes',
            'prepare', 'report', 'run', 'start']
@@ -166,6 +165,8 @@ def start(prep: Prepared) -> Started:
 
     :raises KeystoreError: ``--keystore`` lacks an enclave of the run (nothing started).
     """
+    from teleop_core.stepper import warm_kernels  # numba: not for a refused configuration
+
     args = prep.args
     # Load the compiled kernels once here, so that every node finds them in the on-disk cache.
     warm_kernels(prep.config)
