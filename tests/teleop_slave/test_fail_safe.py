@@ -16,14 +16,16 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from teleop_core.config import load_config
 from teleop_core.topics import CONTROLLER_STATE_FIELDS
 from teleop_runtime.cdr import JointStateCodec
-from tests.ros_harness import Proc, Received, node_argv, probe, processes
+from tests.ros_harness import CONFIG, Proc, Received, node_argv, probe, processes
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 _MODE = CONTROLLER_STATE_FIELDS.index('mode')
 _T, _TAU = CONTROLLER_STATE_FIELDS.index('t'), CONTROLLER_STATE_FIELDS.index('tau1')
+_THETA, _D = CONTROLLER_STATE_FIELDS.index('theta_hat'), CONTROLLER_STATE_FIELDS.index('d_hat')
 LIMIT = 200.0
 
 
@@ -161,6 +163,9 @@ def test_hostile_publisher_never_crashes_a_side_nor_gets_through(
     assert np.max(np.abs(eff)) <= LIMIT
     rows = _rows(cs)
     assert np.all(np.isfinite(rows))
+    bounds = load_config(CONFIG).controller  # the estimates stay inside their projection
+    assert np.all((rows[:, _THETA] >= 0.0) & (rows[:, _THETA] <= bounds.theta_hat_max))
+    assert np.all((rows[:, _D] >= 0.0) & (rows[:, _D] <= bounds.d_hat_max))
     refused = json.loads(stats.read_text())['refused']
     by_reason = refused['by_reason']
     for reason in ('non_finite', 'position', 'velocity', 'future', 'stale', 'shape', 'malformed',
