@@ -6,15 +6,16 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import DescribeParameters, SetParameters
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from teleop_channel.channel_node import delivery_pins
+from teleop_channel.channel_node import DELAY_UPDATE_RULE, delivery_pins
 from teleop_core.config import load_config
 from teleop_runtime.cdr import JointStateCodec, decode_joint_state
 from tests.ros_harness import CONFIG, Proc, node_argv, probe, processes
@@ -164,6 +165,17 @@ def test_delivery_pins_at_most_one_thread_per_cpu() -> None:
         delivery_pins(0, {0})
 
 
+def _describe(pr: object, names: list[str]) -> list[Any]:
+    client = pr.node.create_client(DescribeParameters, '/channel/describe_parameters')  # type: ignore[attr-defined]
+    assert client.wait_for_service(timeout_sec=10.0)
+    fut = client.call_async(DescribeParameters.Request(names=names))
+    deadline = time.monotonic() + 10.0
+    while not fut.done():
+        assert time.monotonic() < deadline, 'no answer from /channel/describe_parameters'
+        time.sleep(0.02)
+    return list(fut.result().descriptors)
+
+
 @pytest.mark.parametrize(('allow', 'domain'), [(0, 52), (1, 53)])
 def test_a_runtime_delay_update_goes_through_the_certificate(tmp_path: Path, allow: int,
                                                               domain: int) -> None:
@@ -177,6 +189,14 @@ def test_a_runtime_delay_update_goes_through_the_certificate(tmp_path: Path, all
                                         f'stats_file:={stats_file}'), tmp_path / 'ch.log')
     with probe(domain) as pr, processes([channel], domain):
         pr.wait_for_publishers(['/slave/remote_state'], 20.0, [channel])
+        # What ros2 param describe shows: the delays writable, with the rule; the rest read-only.
+        fwd, bwd, dt = _describe(pr, ['channel.forward_delay', 'channel.backward_delay',
+                                      'timing.dt'])
+        for d in (fwd, bwd):
+            assert not d.read_only
+            assert d.additional_constraints == DELAY_UPDATE_RULE
+        assert dt.read_only
+        assert not dt.additional_constraints
         ok, reason = _set(pr, 'channel.forward_delay', 0.12, timeout=60.0)
         assert ok, reason
         ok, reason = _set(pr, 'channel.forward_delay', 1.0, timeout=60.0)

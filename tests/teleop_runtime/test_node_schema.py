@@ -9,6 +9,7 @@ from typing import Any, get_type_hints
 import pytest
 from rcl_interfaces.msg import ParameterType
 
+from teleop_channel.channel_node import DELAY_UPDATE_RULE
 from teleop_core.config import Side
 from teleop_core.errors import ConfigError
 from teleop_core.schema import SCHEMA, Kind, ParamSpec
@@ -65,6 +66,7 @@ def test_every_shared_parameter_gets_a_faithful_descriptor(spec: ParamSpec) -> N
     d = descriptor(spec)
     assert d.name == spec.name
     assert d.read_only
+    assert not d.additional_constraints
     assert spec.description in d.description
     if spec.unit:
         assert f'[{spec.unit}]' in d.description
@@ -81,6 +83,16 @@ def test_every_shared_parameter_gets_a_faithful_descriptor(spec: ParamSpec) -> N
     elif spec.kind is Kind.INTEGER:
         assert d.type == ParameterType.PARAMETER_INTEGER
         assert bool(d.integer_range) == closed
+
+
+def test_a_writable_delay_describes_the_certificate_it_must_pass() -> None:
+    """``ros2 param describe /channel channel.forward_delay`` tells what an update must pass."""
+    d = descriptor(SCHEMA['channel.forward_delay'], read_only=False,
+                   constraints=DELAY_UPDATE_RULE)
+    assert not d.read_only
+    assert d.additional_constraints == DELAY_UPDATE_RULE
+    assert 'certificate' in DELAY_UPDATE_RULE
+    assert 'allow_uncertified' in DELAY_UPDATE_RULE
 
 
 @pytest.mark.parametrize('param', ALL_NODE_PARAMS, ids=[p.spec.name for p in ALL_NODE_PARAMS])

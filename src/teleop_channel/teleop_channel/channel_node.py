@@ -68,9 +68,14 @@ from teleop_runtime.run_stats import CpuClock, write_stats
 from teleop_runtime.runner import NodeThread, run_node
 from teleop_runtime.sample_gate import Refusals, stamp_reason
 
-__all__ = ['DELAY_PARAMS', 'ChannelNode', 'delivery_pins', 'main']
+__all__ = ['DELAY_PARAMS', 'DELAY_UPDATE_RULE', 'ChannelNode', 'delivery_pins', 'main']
 
 DELAY_PARAMS = ('channel.forward_delay', 'channel.backward_delay')
+DELAY_UPDATE_RULE = ('settable at run time; a value the LMI delay certificate does not cover '
+                     '(with the running gains) is refused with its verdict unless '
+                     'allow_uncertified is 1; an accepted change is logged and published on '
+                     'the delays topic')
+"""What ``ros2 param describe /channel channel.forward_delay`` adds to the description."""
 
 
 @dataclass
@@ -113,7 +118,8 @@ class ChannelNode(Node):
 
     def __init__(self, **kwargs: object):
         super().__init__('channel', **kwargs)  # type: ignore[arg-type]
-        self.config = config = declare_scenario(self, writable=DELAY_PARAMS)
+        self.config = config = declare_scenario(
+            self, writable=DELAY_PARAMS, constraints=dict.fromkeys(DELAY_PARAMS, DELAY_UPDATE_RULE))
         self.params = p = declare_params(self, ChannelParams)
         self._future_ns = round(config.safety.future_tolerance * 1e9)
         self._timeout_ns = round(config.safety.remote_timeout * 1e9)

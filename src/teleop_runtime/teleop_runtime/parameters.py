@@ -10,7 +10,7 @@ bounds a ROS range cannot express.
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from rcl_interfaces.msg import (
@@ -43,8 +43,13 @@ _ROS_TYPE = {
 }
 
 
-def descriptor(spec: ParamSpec, *, read_only: bool = True) -> ParameterDescriptor:
-    """Build the ROS descriptor of ``spec``: type, description with unit and range, range."""
+def descriptor(spec: ParamSpec, *, read_only: bool = True, constraints: str = ''
+               ) -> ParameterDescriptor:
+    """Build the ROS descriptor of ``spec``: type, description with unit and range, range.
+
+    :param constraints: what else a value must satisfy (``additional_constraints``, shown by
+        ``ros2 param describe``), e.g. the certificate a run-time delay update must pass.
+    """
     text = spec.description
     if spec.unit:
         text += f' [{spec.unit}]'
@@ -53,7 +58,7 @@ def descriptor(spec: ParamSpec, *, read_only: bool = True) -> ParameterDescripto
     if spec.choices:
         text += f"; one of {', '.join(spec.choices)}"
     d = ParameterDescriptor(name=spec.name, type=_ROS_TYPE[spec.kind][0], description=text,
-                            read_only=read_only)
+                            read_only=read_only, additional_constraints=constraints)
     closed = (spec.low is not None and spec.high is not None
               and not spec.low_open and not spec.high_open)
     if closed and spec.low is not None and spec.high is not None:
@@ -78,18 +83,22 @@ def _value(node: Node, name: str) -> Any:
     return node.get_parameter(name).value
 
 
-def declare_scenario(node: Node, *, writable: Iterable[str] = ()) -> TeleopConfig:
+def declare_scenario(node: Node, *, writable: Iterable[str] = (),
+                     constraints: Mapping[str, str] | None = None) -> TeleopConfig:
     """Declare every shared scenario parameter on ``node`` and build the validated config.
 
     The values come from the parameter overrides (``--params-file config/teleop.yaml``, ``-p``).
 
     :param writable: names that may change at run time (all others are read-only).
+    :param constraints: by name, what a run-time update must also pass (see :func:`descriptor`).
     :raises ConfigError: a value is missing or invalid; the message names the key.
     """
     writable = set(writable)
+    constraints = constraints or {}
     for name, spec in SCHEMA.items():
         _declare(node, name, _ROS_TYPE[spec.kind][1],
-                 descriptor(spec, read_only=name not in writable))
+                 descriptor(spec, read_only=name not in writable,
+                            constraints=constraints.get(name, '')))
     raw = {}
     for name in SCHEMA:
         value = _value(node, name)
