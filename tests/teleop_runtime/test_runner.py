@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import signal
 import threading
 from collections.abc import Iterator
 
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.node import Node
 from rclpy.utilities import try_shutdown
+from std_msgs.msg import Float64MultiArray
 
-from teleop_runtime.runner import NodeThread, RCLError
+from teleop_runtime.runner import NodeThread, RCLError, run_node
 
 pytestmark = pytest.mark.ros
 
@@ -79,3 +82,27 @@ def test_an_rcl_error_while_running_is_a_failure(
     thread.join(5.0)
     assert thread.failure is not None
     assert not context.ok()
+
+
+def test_a_shutdown_while_the_node_is_built_is_a_clean_exit(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """SIGINT during a slow construction (ros2 launch's end timer) exits 0, no traceback.
+
+    An RCL error with the context still valid stays an error.
+    """
+    monkeypatch.setenv('ROS_DOMAIN_ID', '56')
+    handler = signal.getsignal(signal.SIGINT)
+
+    def built_through_shutdown(shut: bool) -> Node:
+        node = Node('slow_start')
+        if shut:
+            rclpy.shutdown()  # what rclpy's signal handler does on SIGINT
+            node.create_publisher(Float64MultiArray, 'x', 10)  # raises: context invalid
+        raise RCLError('boom')
+
+    try:
+        assert run_node(lambda: built_through_shutdown(True), ['test']) == 0
+        with pytest.raises(RCLError, match='boom'):
+            run_node(lambda: built_through_shutdown(False), ['test'])
+    finally:
+        signal.signal(signal.SIGINT, handler)

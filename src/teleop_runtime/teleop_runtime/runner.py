@@ -19,7 +19,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental.events_executor import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.utilities import try_shutdown
+from rclpy.utilities import ok, try_shutdown
 
 from teleop_core.errors import ConfigError
 from teleop_runtime.errors import ArmDivergedError, NodeConfigError
@@ -128,8 +128,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     """Create the node, spin it on an events executor until shutdown, then close it.
 
     SIGINT and SIGTERM shut the context down (rclpy's signal handlers); the node's ``close()``
-    then runs (statistics written, bag closed) and the process exits 0. A configuration error
-    is printed (naming the parameter) and gives exit code 2.
+    then runs (statistics written, bag closed) and the process exits 0, also when the signal
+    came while the node was still being built. A configuration error is printed (naming the
+    parameter) and gives exit code 2.
     """
     scheduling = apply_realtime_priority()
     # rclpy's handlers shut the context down on SIGINT and SIGTERM. A KeyboardInterrupt on top
@@ -159,6 +160,12 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
                 break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # SIGINT/SIGTERM while the node was still being built (a slow start: cold compile
+        # cache, a loaded host; seen under ros2 launch) invalidated the context under a
+        # create_* call: a shutdown, not a failure.
+        if node is not None or ok():
+            raise
     except (ConfigError, NodeConfigError) as exc:
         print(f'configuration error: {exc}', file=sys.stderr)
         return EXIT_CONFIG
