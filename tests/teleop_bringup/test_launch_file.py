@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib.util
 import os
 import sys
+import time
 import types
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
@@ -290,6 +291,19 @@ def test_launch_shuts_down_when_a_node_exits_or_the_scenario_ends(
     assert 5.0 + 12.5 < timer.period <= 5.0 + 12.5 + 2.0
     values = _values(nodes[0])
     assert values['scenario.duration'] == 12.5  # the nodes run the same length
+
+
+def test_the_kernels_are_loaded_before_the_start_time_is_fixed(
+        launch_file: types.ModuleType, monkeypatch: pytest.MonkeyPatch) -> None:
+    """As in teleop-launch: a cold compile must not eat the sides' startup time."""
+    warmed: list[int] = []
+    monkeypatch.setattr(launch_file, 'warm_kernels',
+                        lambda config: warmed.append(time.time_ns()))
+    nodes = _nodes(launch_file, monkeypatch, startup='5.0')
+    assert len(warmed) == 1
+    starts = {_values(n)['start_time_ns'] for n in nodes if 'start_time_ns' in _values(n)}
+    (start,) = starts
+    assert start >= warmed[0] + 5_000_000_000
 
 
 @pytest.mark.ros

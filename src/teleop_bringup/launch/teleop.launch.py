@@ -8,9 +8,11 @@ workspace's venv, where ``teleop-launch`` does the same job)::
 
 The nodes, their parameters and their environment come from
 :func:`teleop_bringup.plan.node_plan`, as in ``teleop-launch``. The LMI gate runs first:
-uncertified delays stop the launch unless ``force:=true``. Without the launcher's
-after-discovery handshake, every timed node gets the same ``start_time_ns`` = launch time +
-``startup`` seconds, or the ``start_time_ns:=`` given.
+uncertified delays stop the launch unless ``force:=true``. The compiled kernels are then loaded
+(compiled after a fresh build) into the on-disk cache, as ``teleop-launch`` does, so that the
+sides do not compile past the start. Without the launcher's after-discovery handshake, every
+timed node gets the same ``start_time_ns`` = that moment + ``startup`` seconds, or the
+``start_time_ns:=`` given.
 
 ``site:=master|slave`` starts one site's nodes only, selected by the same plan as
 ``teleop-launch --site`` (``channel_at:=``, ``recorder_at:=``), with ``discovery:=subnet``
@@ -57,6 +59,7 @@ from teleop_bringup.sites import (
     parse_peers,
 )
 from teleop_core.config import load_config
+from teleop_core.stepper import warm_kernels
 
 _DEFAULT_CONFIG = str(Path(__file__).resolve().parent.parent / 'config' / 'teleop.yaml')
 _ARGS = ('config', 'gains', 'duration', 'arm', 'bag', 'force', 'startup', 'realtime_priority',
@@ -78,6 +81,9 @@ def _nodes(context: Any) -> list[Any]:
                                 '(force:=true to run)')
     profile, _ = resolve_dds_profile(arg['dds_profile'] or None, arg['config'], os.environ)
     dds = dds_environment(arg['transport'], profile, os.environ, _discovery(arg))
+    # As teleop-launch does: the kernels loaded (or compiled) once here, before the start time
+    # is fixed, so that the sides find them in the cache instead of compiling past the start.
+    warm_kernels(config)
     start = int(arg['start_time_ns']) if arg['start_time_ns'] else \
         time.time_ns() + round(float(arg['startup']) * 1e9)
     plan, _ = secure_plan(node_plan(PlanOptions(
