@@ -125,7 +125,8 @@ def test_the_configuration_and_the_launch_file_are_installed(install: Install) -
     share = Path(res.stdout.strip())
     assert share.is_relative_to(install.base / 'install'), share
     assert (share / 'launch' / 'teleop.launch.py').is_file()
-    for name in ('teleop.yaml', 'fastdds.xml'):
+    for name in ('teleop.yaml', 'fastdds.xml', 'sros2/teleop_sim.policy.xml',
+                 'sros2/teleop_driver.policy.xml'):
         assert (share / 'config' / name).read_bytes() == (ROOT / 'config' / name).read_bytes()
 
 
