@@ -172,7 +172,9 @@ def _module(package: str, executable: str) -> str:
     return ep.value.split(':')[0]
 
 
-@pytest.mark.parametrize(('arm', 'gains'), [('sim', ''), ('driver', 'low')])
+# The driver case runs the sampled-loop certificate (2 s): in the full suite only.
+@pytest.mark.parametrize(('arm', 'gains'), [('sim', ''), pytest.param('driver', 'low',
+                                                                 marks=pytest.mark.slow)])
 def test_same_nodes_as_teleop_launch(launch_file: types.ModuleType,
                                      monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
                                      arm: str, gains: str) -> None:

@@ -33,8 +33,11 @@ def test_lmi_never_proves_more_than_the_exact_sampled_rate(gains: str, rate: flo
     assert not SampledDecayLmi().solve(model, above).feasible
 
 
-def test_certified_driver_run(preset_config: TeleopConfig) -> None:
+@pytest.mark.parametrize('gains', ['low', *(pytest.param(g, marks=pytest.mark.slow)
+                                             for g in ('baseline', 'high'))])
+def test_certified_driver_run(gains: str) -> None:
     """Low is certified at the default driver (1 kHz, 0.5 ms), proved rate below exact."""
+    preset_config = load_config(CONFIG, gains=gains)
     cert = certify_driver(preset_config)
     assert cert.driver_rate == preset_config.publish_rate
     assert cert.driver_latency == preset_config.driver_latency
