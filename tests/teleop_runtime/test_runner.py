@@ -36,16 +36,22 @@ def _quiet_excepthook(monkeypatch: pytest.MonkeyPatch) -> list[BaseException | N
     return seen
 
 
+def _thread_raising(context: Context, error: Exception, name: str) -> NodeThread:
+    """A NodeThread whose target raises ``error``, run to its end."""
+
+    def target() -> None:
+        raise error
+
+    thread = NodeThread(context, target, name)
+    thread.start()
+    thread.join(5.0)
+    return thread
+
+
 def test_an_error_records_the_failure_and_shuts_the_context_down(
         context: Context, monkeypatch: pytest.MonkeyPatch) -> None:
     seen = _quiet_excepthook(monkeypatch)
-
-    def broken() -> None:
-        raise ValueError('boom')
-
-    thread = NodeThread(context, broken, 'worker')
-    thread.start()
-    thread.join(5.0)
+    thread = _thread_raising(context, ValueError('boom'), 'worker')
     assert thread.failure is not None
     assert "'worker'" in thread.failure
     assert not context.ok()
@@ -57,13 +63,8 @@ def test_a_diverged_arm_is_one_line_and_exit_4(context: Context,
                                                 monkeypatch: pytest.MonkeyPatch) -> None:
     """A simulated arm whose state stops being finite ends the node: its message, no traceback."""
     seen = _quiet_excepthook(monkeypatch)
-
-    def diverge() -> None:
-        raise ArmDivergedError('master arm state diverged at t = 1.234 s')
-
-    thread = NodeThread(context, diverge, 'loop')
-    thread.start()
-    thread.join(5.0)
+    thread = _thread_raising(context, ArmDivergedError('master arm state diverged at t = 1.234 s'),
+                             'loop')
     assert thread.failure == 'master arm state diverged at t = 1.234 s'
     assert thread.exit_code == EXIT_DIVERGED == 4
     assert not context.ok()
