@@ -179,3 +179,20 @@ def test_package_names_are_the_certificate_functions() -> None:
     assert teleop_lmi.Certificate is teleop_lmi.certificate.Certificate
     with pytest.raises(AttributeError, match='no attribute'):
         _ = teleop_lmi.not_a_name  # type: ignore[attr-defined]
+
+
+def test_a_refusal_without_exact_rate_or_proof_says_so(baseline: TeleopConfig) -> None:
+    """A verdict with neither an exact rate nor a proved one says what is missing.
+
+    At delays of tens of seconds the spectrum does not converge and the solver may fail.
+    """
+    from teleop_lmi.certificate import _sound_message
+
+    config = baseline.with_overrides(**{'channel.forward_delay': 59.0})
+    text = _sound_message(config, False, None, None, 'solver_error')
+    assert text.startswith('NOT CERTIFIED: at T_m = 59 s, T_s = 0.1 s')
+    assert 'proves no decay rate, required 0.1 1/s' in text
+    assert 'exact not computed: the spectrum did not converge' in text
+    assert 'n/a' not in text
+    short = _sound_message(config, False, 0.05, 0.2, 'optimal')
+    assert 'proves 0.05 1/s, below the required 0.1 1/s' in short

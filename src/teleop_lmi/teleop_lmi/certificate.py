@@ -235,16 +235,33 @@ def _sound_message(config: TeleopConfig, certified: bool, alpha_lmi: float | Non
                    alpha_exact: float | None, status: str) -> str:
     """One line: the verdict, and why when not certified."""
     tm, ts, alpha_min = config.forward_delay, config.backward_delay, config.min_decay_rate
-    exact_txt = 'n/a' if alpha_exact is None else f'{alpha_exact:.4g}'
+    exact_txt = exact_text(alpha_exact)
     if certified:
         return (f'CERTIFIED: decay rate >= {alpha_lmi:.4g} 1/s proved for T_m = {tm:g} s, '
                 f'T_s = {ts:g} s (required {alpha_min:g}; exact {exact_txt})')
     if alpha_exact is not None and alpha_exact < alpha_min:
         return (f'NOT CERTIFIED: the exact decay rate {alpha_exact:.4g} 1/s at T_m = {tm:g} s, '
                 f'T_s = {ts:g} s is below the required {alpha_min:g} 1/s; no LMI can prove it')
-    proved = 'none' if alpha_lmi is None else f'{alpha_lmi:.4g}'
-    return (f'NOT CERTIFIED: the LMI proves {proved} 1/s < required {alpha_min:g} 1/s at '
-            f'T_m = {tm:g} s, T_s = {ts:g} s (exact {exact_txt}; solver {status})')
+    return (f'NOT CERTIFIED: at T_m = {tm:g} s, T_s = {ts:g} s the LMI '
+            f'{shortfall(alpha_lmi, alpha_min)} (exact {exact_txt}; solver {status})')
+
+
+def shortfall(alpha_lmi: float | None, required: float) -> str:
+    """What an LMI that fell short proved, against the required rate (one clause)."""
+    if alpha_lmi is None:
+        return f'proves no decay rate, required {required:g} 1/s'
+    return f'proves {alpha_lmi:.4g} 1/s, below the required {required:g} 1/s'
+
+
+def exact_text(alpha_exact: float | None) -> str:
+    """The exact rate for a message, None when the spectrum did not converge (SpectrumError).
+
+    The continuous loop's spectrum does not converge at delays of tens of seconds, beyond the
+    collocation size of :func:`teleop_lmi.spectrum.rightmost_roots`.
+    """
+    return 'not computed: the spectrum did not converge' if alpha_exact is None \
+        else f'{alpha_exact:.4g}'
+
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from typing import Any
 
 from teleop_core.config import TeleopConfig
 from teleop_core.schema import GAIN_PRESETS
-from teleop_lmi.certificate import ALPHA_STEPS, Certificate, best_rate
+from teleop_lmi.certificate import ALPHA_STEPS, Certificate, best_rate, exact_text, shortfall
 from teleop_lmi.errors import EquilibriumError, SpectrumError
 from teleop_lmi.linear_loop import linear_loop
 from teleop_lmi.sampled_lmi import SampledDecayLmi
@@ -94,7 +94,7 @@ def _message(config: TeleopConfig, timing: DriverTiming, certified: bool,
     where = (f'driver {timing.rate:g} Hz, latency {timing.latency * 1e3:g} ms, '
              f'T_m = {config.forward_delay:g} s, T_s = {config.backward_delay:g} s')
     need = config.min_decay_rate
-    exact_txt = 'n/a' if exact is None else f'{exact:.4g}'
+    exact_txt = exact_text(exact)
     if certified:
         return (f'CERTIFIED: decay rate >= {alpha_lmi:.4g} 1/s proved for the sampled loop at '
                 f'{where} (required {need:g} 1/s; exact {exact_txt})')
@@ -102,9 +102,8 @@ def _message(config: TeleopConfig, timing: DriverTiming, certified: bool,
         state = 'unstable' if exact < 0 else 'too slow'
         return (f'NOT CERTIFIED: at {where} the sampled loop is {state}: exact decay rate '
                 f'{exact_txt} 1/s < required {need:g} 1/s; no LMI can prove it')
-    proved = 'none' if alpha_lmi is None else f'{alpha_lmi:.4g} 1/s'
-    return (f'NOT CERTIFIED: at {where} the LMI proves {proved} < required {need:g} 1/s '
-            f'(exact {exact_txt})')
+    return f'NOT CERTIFIED: at {where} the LMI {shortfall(alpha_lmi, need)} (exact {exact_txt})'
+
 
 
 def driver_passes(config: TeleopConfig, rate_hz: float | None = None,
