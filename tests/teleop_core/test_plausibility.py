@@ -16,7 +16,7 @@ from teleop_core.plausibility import (
     check_state,
     local_state_gate,
     operator_force_gate,
-    remote_max_age,
+    remote_max_age_ns,
     remote_state_gate,
 )
 
@@ -77,25 +77,25 @@ def test_force_limit_is_on_the_magnitude(config: TeleopConfig) -> None:
 
 def test_stamp_future_tolerance_both_sides() -> None:
     now = 10_000 * MS
-    tol = 0.05
-    assert check_stamp(now + 50 * MS, now, future_tolerance=tol) is None
-    assert check_stamp(now + 50 * MS + 1, now, future_tolerance=tol) is Reason.FUTURE
-    assert check_stamp(now + 10_000 * MS, now, future_tolerance=tol) is Reason.FUTURE
+    tol = 50 * MS
+    assert check_stamp(now + 50 * MS, now, future_ns=tol) is None
+    assert check_stamp(now + 50 * MS + 1, now, future_ns=tol) is Reason.FUTURE
+    assert check_stamp(now + 10_000 * MS, now, future_ns=tol) is Reason.FUTURE
 
 
 def test_stamp_age_limit_both_sides() -> None:
     now = 10_000 * MS
-    assert check_stamp(now - 120 * MS, now, future_tolerance=0.0, max_age=0.12) is None
-    assert check_stamp(now - 120 * MS - 1, now, future_tolerance=0.0,
-                       max_age=0.12) is Reason.STALE
-    assert check_stamp(now - 10_000 * MS, now, future_tolerance=0.0) is None  # no limit
+    assert check_stamp(now - 120 * MS, now, future_ns=0, max_age_ns=120 * MS) is None
+    assert check_stamp(now - 120 * MS - 1, now, future_ns=0,
+                       max_age_ns=120 * MS) is Reason.STALE
+    assert check_stamp(now - 10_000 * MS, now, future_ns=0) is None  # no limit
 
 
 def test_stamp_must_be_strictly_later_than_the_last() -> None:
     now = 10_000 * MS
-    assert check_stamp(now, now, future_tolerance=0.0, last_ns=now - 1) is None
-    assert check_stamp(now, now, future_tolerance=0.0, last_ns=now) is Reason.NOT_MONOTONIC
-    assert check_stamp(now - 5, now, future_tolerance=0.0, last_ns=now) is Reason.NOT_MONOTONIC
+    assert check_stamp(now, now, future_ns=0, last_ns=now - 1) is None
+    assert check_stamp(now, now, future_ns=0, last_ns=now) is Reason.NOT_MONOTONIC
+    assert check_stamp(now - 5, now, future_ns=0, last_ns=now) is Reason.NOT_MONOTONIC
 
 
 def test_remote_gate_age_is_the_delay_plus_the_timeout(config: TeleopConfig) -> None:
@@ -114,13 +114,13 @@ def test_remote_gate_age_is_the_delay_plus_the_timeout(config: TeleopConfig) -> 
 def test_a_delay_change_moves_the_age_limit(config: TeleopConfig) -> None:
     """After a channel's delay change the stream is stale at the new delay plus the timeout."""
     gate = remote_state_gate(config, Side.SLAVE)
-    gate.max_age = remote_max_age(config, 0.5)
+    gate.max_age_ns = remote_max_age_ns(config, 500 * MS)
     limit_ns = round((0.5 + config.safety.remote_timeout) * 1e9)
     now = 100_000 * MS
     assert gate.check_state(now - limit_ns - 1, now, [0.0, 0.0], [0.0, 0.0]) is Reason.STALE
     assert gate.check_state(now - limit_ns, now, [0.0, 0.0], [0.0, 0.0]) is None
     with pytest.raises(ValueError, match='max_age'):
-        gate.max_age = -1.0
+        gate.max_age_ns = -1
 
 
 def test_a_refused_future_sample_does_not_block_the_stream(config: TeleopConfig) -> None:
@@ -139,7 +139,7 @@ def test_a_refused_future_sample_does_not_block_the_stream(config: TeleopConfig)
 
 
 def test_gate_names_every_reason(config: TeleopConfig) -> None:
-    gate = SampleGate(config.safety, max_age=1.0)
+    gate = SampleGate(config.safety, max_age_ns=1000 * MS)
     now = 10_000 * MS
     cases = [
         (now - 3, [0.0], [0.0, 0.0], Reason.SHAPE),
@@ -160,7 +160,7 @@ def test_gate_names_every_reason(config: TeleopConfig) -> None:
 def test_force_gate(config: TeleopConfig) -> None:
     gate = operator_force_gate(config)
     now = 10_000 * MS
-    assert gate.max_age is None
+    assert gate.max_age_ns is None
     assert gate.check_force(now, now, [5.0, 0.0, 0.0]) is None
     assert gate.check_force(now + MS, now, [1e6, 0.0, 0.0]) is Reason.FORCE
     assert gate.check_force(now - 60_000 * MS, now, [5.0, 0.0]) is Reason.NOT_MONOTONIC
@@ -196,4 +196,4 @@ def test_max_age_must_be_a_number() -> None:
     from teleop_core.config import SafetyParams
     safety = SafetyParams((-1.0, -1.0), (1.0, 1.0), 1.0, 1.0, 0.0, 0.1, 0.1, 1.0, 0.1)
     with pytest.raises(ValueError, match='max_age'):
-        SampleGate(safety, max_age=math.nan)
+        SampleGate(safety, max_age_ns=math.nan)  # type: ignore[arg-type]

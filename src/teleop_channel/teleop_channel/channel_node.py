@@ -56,7 +56,7 @@ from teleop_core.delay_changes import DelayChange
 from teleop_core.delay_fifo import DelayFifo, next_due, pop_due
 from teleop_core.errors import ConfigError
 from teleop_core.impairments import LINES, FateStream
-from teleop_core.plausibility import check_stamp, remote_max_age
+from teleop_core.plausibility import check_stamp, remote_max_age_ns
 from teleop_core.schema import SCHEMA
 from teleop_runtime.cdr import header_stamp_ns
 from teleop_runtime.clock import ros_clock_ns
@@ -122,7 +122,7 @@ class ChannelNode(Node):
         self.config = config = declare_scenario(
             self, writable=DELAY_PARAMS, constraints=dict.fromkeys(DELAY_PARAMS, DELAY_UPDATE_RULE))
         self.params = p = declare_params(self, ChannelParams)
-        self._future_s = config.safety.future_tolerance
+        self._future_ns = round(config.safety.future_tolerance * 1e9)
         self._timeout_ns = round(config.safety.remote_timeout * 1e9)
         self._candidate: TeleopConfig | None = None
         self._candidate_certified = True
@@ -198,9 +198,9 @@ class ChannelNode(Node):
                     self._refuse(line, 'malformed', str(exc))
                     continue
                 # Stale: older than the line's delay plus the timeout, as at the receiver.
-                max_age = remote_max_age(self.config, line.fifo.delay_ns * 1e-9)
-                reason: str | None = check_stamp(stamp, arrival, max_age=max_age,
-                                                 future_tolerance=self._future_s)
+                reason: str | None = check_stamp(
+                    stamp, arrival, future_ns=self._future_ns,
+                    max_age_ns=remote_max_age_ns(self.config, line.fifo.delay_ns))
                 if reason is None and len(line.fifo) >= self.params.queue_limit:
                     reason = 'queue_full'
                 if reason is not None:

@@ -30,7 +30,7 @@ __all__ = [
     'check_state',
     'local_state_gate',
     'operator_force_gate',
-    'remote_max_age',
+    'remote_max_age_ns',
     'remote_state_gate',
 ]
 
@@ -108,20 +108,16 @@ def check_force(safety: SafetyParams, force: object) -> Reason | None:
     return None
 
 
-def check_stamp(stamp_ns: int, now_ns: int, *, future_tolerance: float,
-                max_age: float | None = None, last_ns: int | None = None) -> Reason | None:
+def check_stamp(stamp_ns: int, now_ns: int, *, future_ns: int, max_age_ns: int | None = None,
+                last_ns: int | None = None) -> Reason | None:
     """Check a stamp against the receiver's clock ``now_ns`` (both ns, the same clock).
 
-    :param future_tolerance: how far (s) the stamp may be ahead of ``now_ns``.
-    :param max_age: how old (s) the stamp may be; None: no age limit.
+    Integers throughout: this runs for every sample, at kHz rates.
+
+    :param future_ns: how far the stamp may be ahead of ``now_ns``.
+    :param max_age_ns: how old the stamp may be; None: no age limit.
     :param last_ns: the stream's last accepted stamp; the new one must be strictly later.
     """
-    return _check_stamp_ns(stamp_ns, now_ns, round(future_tolerance * 1e9),
-                           None if max_age is None else round(max_age * 1e9), last_ns)
-
-
-def _check_stamp_ns(stamp_ns: int, now_ns: int, future_ns: int, max_age_ns: int | None,
-                    last_ns: int | None) -> Reason | None:
     if not math.isfinite(stamp_ns):
         return Reason.NON_FINITE
     ahead = stamp_ns - now_ns
@@ -143,30 +139,30 @@ class SampleGate:
     interpolation it would collapse the line between the last two samples for one period.
 
     :param safety: the bounds (``TeleopConfig.safety``).
-    :param max_age: age limit of a sample (s) or None; see the factories below. It may be
-        changed while the stream runs (a channel's delay change), see :attr:`max_age`.
+    :param max_age_ns: age limit of a sample or None; see the factories below. It may be
+        changed while the stream runs (a channel's delay change), see :attr:`max_age_ns`.
     """
 
-    def __init__(self, safety: SafetyParams, *, max_age: float | None = None):
+    def __init__(self, safety: SafetyParams, *, max_age_ns: int | None = None):
         self.safety = safety
         self._future_ns = round(safety.future_tolerance * 1e9)
-        self.max_age = max_age
+        self.max_age_ns = max_age_ns
         self.last_ns: int | None = None
 
     @property
-    def max_age(self) -> float | None:
-        """The age limit (s), None for none."""
-        return self._max_age
+    def max_age_ns(self) -> int | None:
+        """The age limit (ns), None for none."""
+        return self._max_age_ns
 
-    @max_age.setter
-    def max_age(self, value: float | None) -> None:
-        if value is not None and not (math.isfinite(value) and value >= 0.0):
-            raise ValueError(f'max_age must be a finite number >= 0 or None, got {value!r}')
-        self._max_age = value
-        self.max_age_ns = None if value is None else round(value * 1e9)
+    @max_age_ns.setter
+    def max_age_ns(self, value: int | None) -> None:
+        if value is not None and not (isinstance(value, int) and value >= 0):
+            raise ValueError(f'max_age_ns must be an integer >= 0 or None, got {value!r}')
+        self._max_age_ns = value
 
     def _stamp(self, stamp_ns: int, now_ns: int) -> Reason | None:
-        return _check_stamp_ns(stamp_ns, now_ns, self._future_ns, self.max_age_ns, self.last_ns)
+        return check_stamp(stamp_ns, now_ns, future_ns=self._future_ns,
+                           max_age_ns=self._max_age_ns, last_ns=self.last_ns)
 
     def _accept(self, stamp_ns: int, reason: Reason | None) -> Reason | None:
         if reason is None:
@@ -189,12 +185,13 @@ class SampleGate:
         return self._accept(stamp_ns, reason)
 
 
-def remote_max_age(config: TeleopConfig, line_delay: float) -> float:
-    """Age limit of a remote sample on a line of ``line_delay`` s: plus ``safety.remote_timeout``.
+def remote_max_age_ns(config: TeleopConfig, line_delay_ns: int) -> int:
+    """Age limit of a remote sample on a line of ``line_delay_ns``: plus ``safety.remote_timeout``.
 
-    A side holds once its newest remote sample is that old, and drops an arriving one as stale.
+    A side holds once its newest remote sample is that old, and drops an arriving one as stale;
+    the channel drops an input that old, as it would arrive stale.
     """
-    return line_delay + config.safety.remote_timeout
+    return line_delay_ns + round(config.safety.remote_timeout * 1e9)
 
 
 def remote_state_gate(config: TeleopConfig, side: Side | str) -> SampleGate:
@@ -203,12 +200,13 @@ def remote_state_gate(config: TeleopConfig, side: Side | str) -> SampleGate:
     A sample is stale when older than the configured delay to ``side`` plus
     ``safety.remote_timeout``.
     """
-    return SampleGate(config.safety, max_age=remote_max_age(config, config.line_delay_to(side)))
+    line_delay_ns = round(config.line_delay_to(side) * 1e9)
+    return SampleGate(config.safety, max_age_ns=remote_max_age_ns(config, line_delay_ns))
 
 
 def local_state_gate(config: TeleopConfig) -> SampleGate:
     """The gate of a driver's joint-state measurements: stale after ``safety.state_timeout``."""
-    return SampleGate(config.safety, max_age=config.safety.state_timeout)
+    return SampleGate(config.safety, max_age_ns=round(config.safety.state_timeout * 1e9))
 
 
 def operator_force_gate(config: TeleopConfig) -> SampleGate:

@@ -34,7 +34,7 @@ from teleop_core.delay_changes import DelayChange, DelayChangeError, line_feedin
 from teleop_core.plausibility import (
     Reason,
     operator_force_gate,
-    remote_max_age,
+    remote_max_age_ns,
     remote_state_gate,
 )
 from teleop_core.stepper import SideStepper, warm_kernels
@@ -218,7 +218,7 @@ class SideNode(Node):
             return
         delay_ns = round(change.line_new_s * 1e9)
         self.link.set_delay(change.time_ns, delay_ns)
-        self._remote_gate.max_age = remote_max_age(self.config, change.line_new_s)
+        self._remote_gate.max_age_ns = remote_max_age_ns(self.config, delay_ns)
         self.link_watch.limit_ns = self._link_limit_ns
         self.stepper.set_remote_delay(change.new_s)  # the view is the new delay late
         log(self).info(f'delay in force: {change.message()} (staleness limit '
