@@ -158,6 +158,18 @@ class Probe:
                 raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
             time.sleep(0.05)
 
+    def wait_for_subscribers(self, publishers: Sequence[Any], timeout: float, what: str,
+                             settle: float = 0.0) -> None:
+        """Wait until each of this probe's ``publishers`` is matched, then ``settle`` s more.
+
+        Samples sent before the publisher is matched do not arrive. Matched at the publisher is
+        not yet matched at the subscriber: samples sent at once were seen to miss it or to
+        arrive late (retransmitted), so a test that counts or times them lets discovery settle.
+        """
+        self.wait_for(lambda: all(p.get_subscription_count() > 0 for p in publishers), timeout,
+                      what)
+        time.sleep(settle)
+
     def wait_for_publishers(self, topics: Sequence[str], timeout: float,
                             procs: Sequence[Proc] = ()) -> None:
         """Wait until every topic has a publisher (the WaitForTopics of launch_testing)."""

@@ -54,9 +54,7 @@ def test_the_channel_applies_the_fates_the_offline_run_plans(tmp_path: Path, reo
         pubs = [pr.publisher('/master/joint_states', JointState),
                 pr.publisher('/slave/joint_states', JointState)]
         pr.wait_for_publishers(['/slave/remote_state', '/master/remote_state'], 20.0, [channel])
-        pr.wait_for(lambda: all(p.get_subscription_count() > 0 for p in pubs), 10.0,
-                    'the channel subscribing')
-        time.sleep(1.0)  # discovery settled on the channel's side as well
+        pr.wait_for_subscribers(pubs, 10.0, 'the channel subscribing', settle=1.0)
         codecs = [JointStateCodec([f'{s}_joint1', f'{s}_joint2']) for s in ('master', 'slave')]
         start = time.time_ns() + 100_000_000
         for i in range(N):

@@ -58,12 +58,8 @@ def test_channel_delays_keeps_stamps_and_order_and_logs_updates(tmp_path: Path) 
         pub_m = pr.publisher('/master/joint_states', JointState)
         pub_s = pr.publisher('/slave/joint_states', JointState)
         pr.wait_for_publishers(['/slave/remote_state'], 20.0, [channel])
-        # Matched by the publishers themselves: samples sent before that would not arrive.
-        pr.wait_for(lambda: pub_m.get_subscription_count() > 0
-                    and pub_s.get_subscription_count() > 0, 10.0, 'the channel subscribing')
-        # Until discovery has settled on the channel's side too, the first samples reach it
-        # late (retransmitted), and a sample older than T + safety.remote_timeout is dropped.
-        time.sleep(1.0)
+        # Settled: a sample reaching the channel later than T + safety.remote_timeout is dropped.
+        pr.wait_for_subscribers([pub_m, pub_s], 10.0, 'the channel subscribing', settle=1.0)
         sent: list[int] = []
 
         def burst(n: int) -> None:

@@ -31,10 +31,7 @@ def test_bag_is_closed_cleanly_and_complete(tmp_path: Path, sig: int, domain: in
     with probe(domain) as pr, processes([rec], domain):
         js = pr.publisher('/master/joint_states', JointState)
         cs = pr.publisher('/slave/controller_state', Float64MultiArray)
-        def subscribed() -> bool:
-            # Matched by the publishers themselves: samples sent before would not arrive.
-            return js.get_subscription_count() > 0 and cs.get_subscription_count() > 0
-        pr.wait_for(subscribed, 20.0, 'the recorder subscribing')
+        pr.wait_for_subscribers([js, cs], 20.0, 'the recorder subscribing')
         for i in range(n):
             js.publish(codec.encode(1_000_000 * (i + 1), float(i), 0.0, 0.0, 0.0, 0.0, 0.0))
             if i % 10 == 0:
@@ -95,7 +92,7 @@ def _published_then_killed(tmp_path: Path, domain: int, n: int, settle: float) -
     codec = JointStateCodec(['a', 'b'])
     with probe(domain) as pr, processes([rec], domain):
         js = pr.publisher('/master/joint_states', JointState)
-        pr.wait_for(lambda: js.get_subscription_count() > 0, 20.0, 'the recorder subscribing')
+        pr.wait_for_subscribers([js], 20.0, 'the recorder subscribing')
         for i in range(n):
             js.publish(codec.encode(1_000_000 * (i + 1), float(i), 0.0, 0.0, 0.0, 0.0, 0.0))
             time.sleep(0.001)

@@ -58,7 +58,7 @@ def test_arm_sim_runs_the_impedance_law_refuses_bad_commands_and_times_out(
         js = pr.subscribe('/slave/joint_states', JointState)
         pub = pr.publisher('/slave/impedance_controller/commands', Float64MultiArray)
         pr.wait_for_publishers(['/slave/joint_states'], 30.0, [arm])
-        pr.wait_for(lambda: pub.get_subscription_count() > 0, 20.0, 'arm_sim subscribing')
+        pr.wait_for_subscribers([pub], 20.0, 'arm_sim subscribing')
         for values in bad:
             pub.publish(_command(values))
         n0 = len(js.data)
@@ -99,7 +99,7 @@ def test_arm_sim_saturates_an_impedance_command_of_any_gain(tmp_path: Path,
         js = pr.subscribe('/master/joint_states', JointState)
         pub = pr.publisher('/master/impedance_controller/commands', Float64MultiArray)
         pr.wait_for_publishers(['/master/joint_states'], 30.0, [arm])
-        pr.wait_for(lambda: pub.get_subscription_count() > 0, 20.0, 'arm_sim subscribing')
+        pr.wait_for_subscribers([pub], 20.0, 'arm_sim subscribing')
         pub.publish(_command(cmd))
         pr.wait_for(lambda: len(js.data) > 0 and _states(js, len(js.data) - 1)[0, 4] != 0.0,
                     20.0, 'the command acting')

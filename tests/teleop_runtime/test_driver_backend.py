@@ -130,8 +130,7 @@ def test_a_side_behind_its_driver_uses_the_newest_measurement_not_a_backlog(
         cmd = pr.subscribe('/slave/effort_controller/commands', Float64MultiArray)
         js = pr.publisher('/slave/joint_states', JointState)
         pr.wait_for_publishers(['/slave/effort_controller/commands'], 30.0, [slave])
-        pr.wait_for(lambda: js.get_subscription_count() > 0, 20.0, 'the side subscribing')
-        time.sleep(0.5)
+        pr.wait_for_subscribers([js], 20.0, 'the side subscribing', settle=0.5)
         for _ in range(burst):
             js.publish(codec.encode(time.time_ns(), q[0], q[1], 0.0, 0.0, 0.0, 0.0))
         time.sleep(2.0)

@@ -127,9 +127,7 @@ def test_hostile_publisher_never_crashes_a_side_nor_gets_through(
         remote = pr.publisher('/master/remote_state', JointState)
         force = pr.publisher('/master/operator_force', WrenchStamped)
         pr.wait_for_publishers(['/master/joint_states'], 20.0, [master])
-        pr.wait_for(lambda: remote.get_subscription_count() > 0
-                    and force.get_subscription_count() > 0, 10.0, 'the master subscribing')
-        time.sleep(1.0)
+        pr.wait_for_subscribers([remote, force], 10.0, 'the master subscribing', settle=1.0)
         now = time.time_ns
         bad = [codec.encode(now(), math.nan, 0.0, 0.0, 0.0, 0.0, 0.0),
                codec.encode(now(), 1e6, 0.0, 0.0, 0.0, 0.0, 0.0),
@@ -204,7 +202,7 @@ def test_a_driver_side_without_measurements_commands_zero_effort_and_holds(
         assert status.level == DiagnosticStatus.WARN
         assert values.get('mode') == 'hold', values
         driver = pr.publisher('/slave/joint_states', JointState)
-        pr.wait_for(lambda: driver.get_subscription_count() > 0, 10.0, 'the side subscribing')
+        pr.wait_for_subscribers([driver], 10.0, 'the side subscribing')
         n_silent = len(cmd.data)
         last_ns = _speak_as_a_driver(driver, JointStateCodec(['slave_joint1', 'slave_joint2']))
         pr.wait_for(lambda: len(cmd.data) > n_silent + 10

@@ -75,11 +75,7 @@ def test_malformed_remote_samples_are_refused_and_the_slave_keeps_running(
         js = pr.subscribe('/slave/joint_states', JointState)
         remote = pr.publisher('/slave/remote_state', JointState)
         pr.wait_for_publishers(['/slave/joint_states'], 20.0, [slave])
-        # Matched by the publisher itself: samples sent before that would not arrive.
-        pr.wait_for(lambda: remote.get_subscription_count() > 0, 10.0, 'the slave subscribing')
-        # Matched on the publisher's side is not yet matched on the slave's: samples sent at once
-        # were seen to miss it entirely (received 0). Let discovery settle on both sides.
-        time.sleep(1.0)
+        pr.wait_for_subscribers([remote], 10.0, 'the slave subscribing', settle=1.0)
         good = 20
         for _ in range(good):
             remote.publish(codec.encode(time.time_ns(), 0.1, 0.2, 0.0, 0.0, 0.0, 0.0))
