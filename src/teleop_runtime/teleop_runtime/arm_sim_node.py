@@ -26,7 +26,7 @@ from teleop_core.catch_up import CatchUp
 from teleop_core.config import Side
 from teleop_core.errors import SampleError
 from teleop_core.impedance import check_command
-from teleop_core.stepper import ArmStepper
+from teleop_core.stepper import ArmStepper, warm_kernels
 from teleop_core.topics import joint_names
 from teleop_runtime.cdr import JointStateCodec
 from teleop_runtime.clock import ros_clock_ns
@@ -65,7 +65,10 @@ class ArmSimNode(Node):
         self.rejected = 0
         qos = make_qos(p.qos)
         self._codec = JointStateCodec(joint_names(side.value))
-        ArmStepper(self.config, side).advance(1)  # load the compiled kernel before the first tick
+        # Load the compiled kernels before the first tick, the impedance law's included: loaded
+        # at the first impedance command instead, it held that callback for about 19 ms (from a
+        # warm on-disk cache), 19 periods of the arm.
+        warm_kernels(self.config, side)
         self._pub = self.create_publisher(JointState, p.topics.joint_states, qos)
         self.create_subscription(Float64MultiArray, p.topics.command, self._on_command, qos)
         self.create_subscription(Float64MultiArray, p.topics.impedance_command,
